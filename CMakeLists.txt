@@ -1,0 +1,36 @@
+cmake_minimum_required(VERSION 3.25)
+project(dem VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# SIMD level: the default build targets the build machine (as GROMACS does); the container
+# image passes -DDEM_SIMD=portable. Every benchmark prints the level it was built with.
+set(DEM_SIMD "native" CACHE STRING "SIMD level: native or portable")
+set_property(CACHE DEM_SIMD PROPERTY STRINGS native portable)
+if(DEM_SIMD STREQUAL "native")
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-march=native>)
+endif()
+add_compile_options(-Wall -Wextra)
+
+include(GNUInstallDirs)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(HDF5 REQUIRED COMPONENTS C CXX)
+find_package(Threads REQUIRED)
+find_package(OpenMP)
+
+add_subdirectory(engine)
+add_subdirectory(proto)
+add_subdirectory(server)
+add_subdirectory(client)
+
+include(CTest)
+if(BUILD_TESTING)
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,16 @@
+# The DEM engine: no gRPC, no protobuf, no result files (those are sinks, in io/).
+add_library(dem_engine STATIC
+  src/scene.cpp
+  src/state_io.cpp
+  src/initial_packing.cpp
+  src/neighbor_list.cpp
+  src/simulation.cpp)
+target_include_directories(dem_engine PUBLIC include PRIVATE src)
+target_link_libraries(dem_engine PUBLIC Eigen3::Eigen Threads::Threads)
+if(OpenMP_CXX_FOUND)
+  target_link_libraries(dem_engine PUBLIC OpenMP::OpenMP_CXX)
+endif()
+target_compile_definitions(dem_engine PUBLIC EIGEN_DONT_PARALLELIZE)
+
+# Sinks fed by observers: the HDF5 result file.
+add_subdirectory(io)

@@ -1,0 +1,55 @@
+// Observers are attached to a run and called at sampling times; they read, never write, the
+// state. Sinks (the HDF5 result writer, the live stream) are fed by observers.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "dem/vec.hpp"
+
+namespace dem {
+
+class Simulation;
+
+// Energy audit since the start of the run, in mgD. The balance
+//   gravity_work = (kinetic + elastic) - (kinetic + elastic at t = 0) + dissipated
+// holds up to integration error; residual is its left side minus its right side.
+struct EnergyAudit {
+  double kinetic_translational = 0;
+  double kinetic_rotational = 0;
+  double elastic = 0;  // springs of the contacts open now
+  double gravity_work = 0;
+  double dissipated_normal_damping = 0;
+  double dissipated_tangential_damping = 0;
+  double dissipated_sliding = 0;
+  double residual = 0;
+};
+
+struct Sample {
+  std::uint64_t step = 0;
+  double time = 0;                     // sqrt(D/g)
+  double end_time = 0;                 // sqrt(D/g)
+  Vec3 mean_velocity = Vec3::Zero();   // (1/N) sum_i v_i, sqrt(gD)
+  double kinetic_energy = 0;           // translational + rotational, mgD
+  double steps_per_second = 0;         // wall-clock, since the previous sample
+  EnergyAudit energy;
+};
+
+enum class RunEnd { kDuration, kCancelled, kFailed };
+
+struct RunOutcome {
+  RunEnd end = RunEnd::kDuration;
+  std::string message;  // for kFailed: step, time, grain and cause
+};
+
+class Observer {
+ public:
+  virtual ~Observer() = default;
+  // Called once before the first step, with the sample of the start state.
+  virtual void on_start(const Simulation& sim, const Sample& first) { on_sample(sim, first); }
+  virtual void on_sample(const Simulation& sim, const Sample& sample) = 0;
+  // Called once at the end, whatever ended the run; the state is the last one computed.
+  virtual void on_finish(const Simulation& sim, const RunOutcome& outcome) {}
+};
+
+}  // namespace dem

@@ -1,0 +1,72 @@
+// The engine-side description of a run: plain structs, produced by validation at the edge
+// (server/case) and assumed valid here. Reduced units: D = 1, m = 1, g = 1.
+#pragma once
+
+#include <cstdint>
+#include <numbers>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dem/materials.hpp"
+#include "dem/vec.hpp"
+
+namespace dem {
+
+// Density of the grain material: m / (pi D^3 / 6) with D = m = 1.
+inline constexpr double kGrainDensity = 6.0 / std::numbers::pi;
+
+// One grain of a given start state.
+struct GrainInit {
+  Vec3 position = Vec3::Zero();
+  Vec3 velocity = Vec3::Zero();
+  Vec3 spin = Vec3::Zero();  // angular velocity, sqrt(g/D)
+  double diameter = 1.0;     // D
+};
+
+struct Scene {
+  // Geometry, in the frame of the channel (x flow, y across, z normal to the base).
+  double length = 20;                   // L, periodic period in x, D
+  double width = 34;                    // W, side walls at y = 0 and y = W, D
+  double inclination = 30 * std::numbers::pi / 180;  // theta, radians
+  double gravity = 1;                   // |g|, g
+  bool base = true;                     // flat base at z = 0
+  bool side_walls = true;               // walls at y = 0 and y = W
+
+  // Grains. With initial_grains empty, grain_count grains are placed at random, non-overlapping
+  // positions in a loose layer of solid fraction initial_packing_fraction above the base.
+  std::size_t grain_count = 0;
+  double polydispersity = 0;  // diameters uniform in [1 - p, 1 + p] D (choice: default 0)
+  double initial_packing_fraction = 0.3;  // choice
+  std::vector<GrainInit> initial_grains;
+
+  MaterialPair grain_grain = study_grain_grain();
+  MaterialPair grain_wall = study_grain_wall();
+
+  // Time stepping.
+  double dt = 1e-4;               // sqrt(D/g)
+  double duration = 1;            // sqrt(D/g)
+  double sample_interval = 0.1;   // sqrt(D/g)
+  std::uint64_t seed = 1;
+  double neighbor_skin = 0.2;     // Verlet skin, D
+  unsigned threads = 1;
+
+  // Blow-up detection: an overlap deeper than this fraction of the pair's mean diameter stops
+  // the run (the linear law means nothing there, and centres can pass through each other).
+  double max_overlap_fraction = 0.3;
+
+  // Gravity vector in the channel frame: g (sin theta, 0, -cos theta).
+  Vec3 gravity_vector() const;
+};
+
+// Number of monodisperse grains for a holdup H~ (physics.md): round(6 H~ L W / (pi D^2)).
+std::size_t grains_for_holdup(double holdup, double length, double width);
+
+// Safe fraction of the collision time for dt (physics.md: accuracy degrades long before the
+// stability limit 0.64 t_c). Validation refuses dt above it unless asked not to.
+inline constexpr double kMaxDtOverCollisionTime = 0.2;
+
+// The smallest collision time of the scene's material pairs for the smallest grain, sqrt(D/g).
+double shortest_collision_time(const Scene& scene);
+
+}  // namespace dem

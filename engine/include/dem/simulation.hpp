@@ -1,0 +1,77 @@
+// The simulation: owns the state of the grains, steps it with velocity-Verlet, and calls the
+// observers at sampling times. Knows nothing of the service, the network or result files.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <stdexcept>
+#include <stop_token>
+#include <string>
+#include <vector>
+
+#include "dem/observer.hpp"
+#include "dem/scene.hpp"
+
+namespace dem {
+
+// A run that cannot go on: a non-finite value, an overlap too deep, a grain through a wall.
+class SimulationError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Structure-of-arrays state of the grains. Positions are wrapped into [0, L) in x.
+struct GrainArrays {
+  std::vector<double> x, y, z;
+  std::vector<double> vx, vy, vz;
+  std::vector<double> wx, wy, wz;  // spin, sqrt(g/D)
+  std::vector<double> fx, fy, fz;  // force, mg
+  std::vector<double> tx, ty, tz;  // torque, mgD
+  std::vector<double> radius, mass, inv_mass, inv_inertia;
+  std::size_t size() const { return x.size(); }
+};
+
+class Simulation {
+ public:
+  explicit Simulation(Scene scene);
+  ~Simulation();
+  Simulation(const Simulation&) = delete;
+  Simulation& operator=(const Simulation&) = delete;
+
+  // Advances n steps. Throws SimulationError on blow-up, leaving the state of the last good step
+  // readable.
+  void step(std::uint64_t n = 1);
+
+  // Runs until scene.duration (or until stopped), calling observers at t = 0 and every
+  // sample_interval. Never throws SimulationError: a blow-up ends the run as kFailed, after the
+  // observers have seen the samples computed so far.
+  RunOutcome run(std::span<Observer* const> observers, std::stop_token stop = {});
+
+  const Scene& scene() const { return scene_; }
+  const GrainArrays& grains() const { return grains_; }
+  std::size_t grain_count() const { return grains_.size(); }
+  std::uint64_t step_count() const { return step_; }
+  double time() const { return static_cast<double>(step_) * scene_.dt; }
+  std::uint64_t steps_per_sample() const;
+  std::uint64_t total_steps() const;
+
+  // Observables of the current state (O(N)).
+  Sample sample() const;
+  EnergyAudit energy() const;
+  // Number of neighbour-list rebuilds so far, and current contacts (pairs in contact).
+  std::uint64_t neighbor_rebuilds() const;
+  std::size_t contact_count() const;
+
+  // The current state as a start state (positions, velocities, spins, diameters).
+  std::vector<GrainInit> grain_states() const;
+
+ private:
+  struct Impl;
+  Scene scene_;
+  GrainArrays grains_;
+  std::uint64_t step_ = 0;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace dem
