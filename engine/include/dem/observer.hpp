@@ -49,7 +49,7 @@ class Observer {
   virtual void on_start(const Simulation& sim, const Sample& first) { on_sample(sim, first); }
   virtual void on_sample(const Simulation& sim, const Sample& sample) = 0;
   // Called once at the end, whatever ended the run; the state is the last one computed.
-  virtual void on_finish(const Simulation& sim, const RunOutcome& outcome) {}
+  virtual void on_finish(const Simulation&, const RunOutcome&) {}
 };
 
 }  // namespace dem

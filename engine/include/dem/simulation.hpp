@@ -39,8 +39,8 @@ class Simulation {
   Simulation(const Simulation&) = delete;
   Simulation& operator=(const Simulation&) = delete;
 
-  // Advances n steps. Throws SimulationError on blow-up, leaving the state of the last good step
-  // readable.
+  // Advances n steps. Throws SimulationError on blow-up; the state is then the one in which
+  // the fault was detected, for diagnosis.
   void step(std::uint64_t n = 1);
 
   // Runs until scene.duration (or until stopped), calling observers at t = 0 and every
@@ -68,6 +68,13 @@ class Simulation {
 
  private:
   struct Impl;
+  void compute_forces(bool advance);
+  template <TangentialLaw GrainLaw, TangentialLaw WallLaw>
+  void compute_forces_impl(bool advance);
+  void carry_contact_history();
+  [[noreturn]] void report_deep_overlap() const;
+  void report_escape() const;  // throws SimulationError naming the grain and the cause
+
   Scene scene_;
   GrainArrays grains_;
   std::uint64_t step_ = 0;

@@ -1,0 +1,443 @@
+#include "dem/simulation.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "dem/contact_law.hpp"
+#include "initial_packing.hpp"
+#include "neighbor_list.hpp"
+
+namespace dem {
+
+namespace {
+
+// The walls of the channel, each a plane with the unit normal pointing into the channel.
+enum Wall : int { kBase = 0, kLeft = 1, kRight = 2, kWallCount = 3 };
+
+std::string describe(std::uint64_t step, double time) {
+  std::ostringstream s;
+  s << "step " << step << ", t = " << time;
+  return s.str();
+}
+
+}  // namespace
+
+struct Simulation::Impl {
+  explicit Impl(const Scene& scene) : neighbors(scene.length, scene.width, scene.neighbor_skin) {}
+
+  NeighborList neighbors;
+  // Tangential springs of grain/grain contacts, aligned with neighbors.partners().
+  std::vector<Vec3> pair_springs;
+  // Tangential springs of grain/wall contacts, kWallCount per grain.
+  std::vector<Vec3> wall_springs;
+
+  // Coefficients resolved once when all grains have the same mass.
+  bool monodisperse = true;
+  PairCoefficients grain_grain, grain_wall;
+
+  // Energy audit accumulators, mgD.
+  double gravity_work = 0;
+  double elastic = 0;
+  ContactDissipation dissipated;
+  double initial_mechanical = 0;  // kinetic + elastic at t = 0
+  std::size_t contacts = 0;
+
+  // The deepest overlap of the last force evaluation, as a fraction of the pair's mean diameter.
+  double deepest_overlap = 0;
+  std::uint32_t deepest_i = 0, deepest_j = 0;  // j == UINT32_MAX - wall for a wall
+};
+
+Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
+  std::vector<GrainInit> start =
+      scene_.initial_grains.empty() ? random_loose_packing(scene_) : scene_.initial_grains;
+  const std::size_t n = start.size();
+  auto resize = [n](auto&... v) { (v.assign(n, 0.0), ...); };
+  GrainArrays& g = grains_;
+  resize(g.x, g.y, g.z, g.vx, g.vy, g.vz, g.wx, g.wy, g.wz, g.fx, g.fy, g.fz, g.tx, g.ty, g.tz,
+         g.radius, g.mass, g.inv_mass, g.inv_inertia);
+  for (std::size_t i = 0; i < n; ++i) {
+    const GrainInit& s = start[i];
+    g.x[i] = s.position.x() - scene_.length * std::floor(s.position.x() / scene_.length);
+    g.y[i] = s.position.y();
+    g.z[i] = s.position.z();
+    g.vx[i] = s.velocity.x();
+    g.vy[i] = s.velocity.y();
+    g.vz[i] = s.velocity.z();
+    g.wx[i] = s.spin.x();
+    g.wy[i] = s.spin.y();
+    g.wz[i] = s.spin.z();
+    const double d = s.diameter;
+    g.radius[i] = d / 2;
+    g.mass[i] = kGrainDensity * std::numbers::pi * d * d * d / 6;
+    g.inv_mass[i] = 1 / g.mass[i];
+    g.inv_inertia[i] = 1 / (g.mass[i] * d * d / 10);  // solid sphere: m D^2 / 10
+  }
+  double r_max = 0;
+  for (double r : g.radius) r_max = std::max(r_max, r);
+  if (scene_.length < 2 * (2 * r_max + scene_.neighbor_skin))
+    throw std::invalid_argument("length must be at least twice the largest diameter plus the skin");
+
+  impl_ = std::make_unique<Impl>(scene_);
+  impl_->wall_springs.assign(n * kWallCount, Vec3::Zero());
+  impl_->monodisperse =
+      std::all_of(g.mass.begin(), g.mass.end(), [&](double m) { return m == g.mass.front(); });
+  const double m0 = n ? g.mass.front() : 1.0;
+  impl_->grain_grain = scene_.grain_grain.resolve(m0 / 2);
+  impl_->grain_wall = scene_.grain_wall.resolve(m0);
+
+  impl_->neighbors.build(g);
+  impl_->pair_springs.assign(impl_->neighbors.partners().size(), Vec3::Zero());
+  compute_forces(/*advance=*/false);
+  const EnergyAudit e = energy();
+  impl_->initial_mechanical = e.kinetic_translational + e.kinetic_rotational + e.elastic;
+}
+
+Simulation::~Simulation() = default;
+
+std::uint64_t Simulation::steps_per_sample() const {
+  return std::max<std::uint64_t>(1, std::llround(scene_.sample_interval / scene_.dt));
+}
+
+std::uint64_t Simulation::total_steps() const {
+  return static_cast<std::uint64_t>(std::llround(scene_.duration / scene_.dt));
+}
+
+std::uint64_t Simulation::neighbor_rebuilds() const { return impl_->neighbors.builds(); }
+std::size_t Simulation::contact_count() const { return impl_->contacts; }
+
+// Carries the springs of pairs still listed across a rebuild; a pair that left the list was
+// not in contact (its distance exceeds the skin) and loses its history.
+void Simulation::carry_contact_history() {
+  const NeighborList& nl = impl_->neighbors;
+  const auto old_off = nl.previous_offsets(), old_part = nl.previous_partners();
+  const auto off = nl.offsets(), part = nl.partners();
+  std::vector<Vec3> springs(part.size(), Vec3::Zero());
+  const std::size_t n = grains_.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint32_t a = old_off[i], b = off[i];
+    while (a < old_off[i + 1] && b < off[i + 1]) {
+      if (old_part[a] < part[b]) {
+        ++a;
+      } else if (part[b] < old_part[a]) {
+        ++b;
+      } else {
+        springs[b++] = impl_->pair_springs[a++];
+      }
+    }
+  }
+  impl_->pair_springs.swap(springs);
+}
+
+template <TangentialLaw GrainLaw, TangentialLaw WallLaw>
+void Simulation::compute_forces_impl(bool advance) {
+  GrainArrays& g = grains_;
+  Impl& m = *impl_;
+  const std::size_t n = g.size();
+  const double dt = advance ? scene_.dt : 0.0;  // the start state's forces move no spring
+  const Vec3 gravity = scene_.gravity_vector();
+  for (std::size_t i = 0; i < n; ++i) {
+    g.fx[i] = g.mass[i] * gravity.x();
+    g.fy[i] = g.mass[i] * gravity.y();
+    g.fz[i] = g.mass[i] * gravity.z();
+    g.tx[i] = g.ty[i] = g.tz[i] = 0;
+  }
+  double elastic = 0;
+  ContactDissipation lost;
+  std::size_t contacts = 0;
+  double deepest = 0;
+  std::uint32_t deepest_i = 0, deepest_j = 0;
+
+  const auto offsets = m.neighbors.offsets();
+  const auto partners = m.neighbors.partners();
+  const double length = scene_.length;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const Vec3 xi(g.x[i], g.y[i], g.z[i]);
+    for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
+      const std::uint32_t j = partners[k];
+      Vec3 r = xi - Vec3(g.x[j], g.y[j], g.z[j]);
+      r.x() -= length * std::round(r.x() / length);
+      const double reach = g.radius[i] + g.radius[j];
+      const double dist2 = r.squaredNorm();
+      if (dist2 >= reach * reach) {
+        m.pair_springs[k].setZero();  // the contact opened: its history is dropped
+        continue;
+      }
+      const double dist = std::sqrt(dist2);
+      const double overlap = reach - dist;
+      const Vec3 normal = r / dist;
+      if (overlap > deepest * reach) {
+        deepest = overlap / reach;
+        deepest_i = i;
+        deepest_j = j;
+      }
+      const PairCoefficients c =
+          m.monodisperse ? m.grain_grain
+                         : scene_.grain_grain.resolve(g.mass[i] * g.mass[j] / (g.mass[i] + g.mass[j]));
+      const Vec3 v_rel = contact_velocity(Vec3(g.vx[i], g.vy[i], g.vz[i]), Vec3(g.wx[i], g.wy[i], g.wz[i]),
+                                          g.radius[i], Vec3(g.vx[j], g.vy[j], g.vz[j]),
+                                          Vec3(g.wx[j], g.wy[j], g.wz[j]), g.radius[j], normal);
+      const ContactForce f = evaluate_contact<GrainLaw>(c, scene_.grain_grain.clip_attractive_normal,
+                                                        normal, overlap, v_rel, m.pair_springs[k], dt);
+      ++contacts;
+      elastic += f.elastic_energy;
+      lost.normal_damping += f.dissipated.normal_damping;
+      lost.tangential_damping += f.dissipated.tangential_damping;
+      lost.sliding += f.dissipated.sliding;
+      g.fx[i] += f.force.x();
+      g.fy[i] += f.force.y();
+      g.fz[i] += f.force.z();
+      g.fx[j] -= f.force.x();
+      g.fy[j] -= f.force.y();
+      g.fz[j] -= f.force.z();
+      if (c.mu > 0) {
+        const Vec3 arm_x_force = normal.cross(f.tangential);  // torque = -R n x F_t on both
+        g.tx[i] -= g.radius[i] * arm_x_force.x();
+        g.ty[i] -= g.radius[i] * arm_x_force.y();
+        g.tz[i] -= g.radius[i] * arm_x_force.z();
+        g.tx[j] -= g.radius[j] * arm_x_force.x();
+        g.ty[j] -= g.radius[j] * arm_x_force.y();
+        g.tz[j] -= g.radius[j] * arm_x_force.z();
+      }
+    }
+  }
+
+  // Walls: only grains within a radius of a wall touch it.
+  if (scene_.base || scene_.side_walls) {
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const double radius = g.radius[i];
+      double distance[kWallCount] = {scene_.base ? g.z[i] : radius,
+                                     scene_.side_walls ? g.y[i] : radius,
+                                     scene_.side_walls ? scene_.width - g.y[i] : radius};
+      static const Vec3 kNormals[kWallCount] = {Vec3(0, 0, 1), Vec3(0, 1, 0), Vec3(0, -1, 0)};
+      for (int w = 0; w < kWallCount; ++w) {
+        Vec3& spring = m.wall_springs[i * kWallCount + w];
+        const double overlap = radius - distance[w];
+        if (overlap <= 0) {
+          spring.setZero();
+          continue;
+        }
+        if (overlap > deepest * 2 * radius) {
+          deepest = overlap / (2 * radius);
+          deepest_i = i;
+          deepest_j = UINT32_MAX - w;
+        }
+        const Vec3& normal = kNormals[w];
+        const PairCoefficients c = m.monodisperse ? m.grain_wall : scene_.grain_wall.resolve(g.mass[i]);
+        const Vec3 v_rel = contact_velocity(Vec3(g.vx[i], g.vy[i], g.vz[i]),
+                                            Vec3(g.wx[i], g.wy[i], g.wz[i]), radius, Vec3::Zero(),
+                                            Vec3::Zero(), 0.0, normal);
+        const ContactForce f = evaluate_contact<WallLaw>(c, scene_.grain_wall.clip_attractive_normal,
+                                                         normal, overlap, v_rel, spring, dt);
+        ++contacts;
+        elastic += f.elastic_energy;
+        lost.normal_damping += f.dissipated.normal_damping;
+        lost.tangential_damping += f.dissipated.tangential_damping;
+        lost.sliding += f.dissipated.sliding;
+        g.fx[i] += f.force.x();
+        g.fy[i] += f.force.y();
+        g.fz[i] += f.force.z();
+        if (c.mu > 0) {
+          const Vec3 torque = contact_torque(radius, normal, f.tangential);
+          g.tx[i] += torque.x();
+          g.ty[i] += torque.y();
+          g.tz[i] += torque.z();
+        }
+      }
+    }
+  }
+  m.elastic = elastic;
+  m.dissipated.normal_damping += lost.normal_damping;
+  m.dissipated.tangential_damping += lost.tangential_damping;
+  m.dissipated.sliding += lost.sliding;
+  m.contacts = contacts;
+  m.deepest_overlap = deepest;
+  m.deepest_i = deepest_i;
+  m.deepest_j = deepest_j;
+}
+
+void Simulation::compute_forces(bool advance) {
+  const bool gg = scene_.grain_grain.tangential == TangentialLaw::kHistory;
+  const bool gw = scene_.grain_wall.tangential == TangentialLaw::kHistory;
+  using enum TangentialLaw;
+  if (gg && gw) compute_forces_impl<kHistory, kHistory>(advance);
+  else if (gg) compute_forces_impl<kHistory, kViscous>(advance);
+  else if (gw) compute_forces_impl<kViscous, kHistory>(advance);
+  else compute_forces_impl<kViscous, kViscous>(advance);
+}
+
+void Simulation::step(std::uint64_t count) {
+  GrainArrays& g = grains_;
+  Impl& m = *impl_;
+  const std::size_t n = g.size();
+  const double dt = scene_.dt, half = 0.5 * dt;
+  const double length = scene_.length, width = scene_.width;
+  const Vec3 gravity = scene_.gravity_vector();
+  for (std::uint64_t s = 0; s < count; ++s) {
+    // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
+    Vec3 momentum = Vec3::Zero();
+    bool escaped = false;
+    for (std::size_t i = 0; i < n; ++i) {
+      g.vx[i] += half * g.fx[i] * g.inv_mass[i];
+      g.vy[i] += half * g.fy[i] * g.inv_mass[i];
+      g.vz[i] += half * g.fz[i] * g.inv_mass[i];
+      g.wx[i] += half * g.tx[i] * g.inv_inertia[i];
+      g.wy[i] += half * g.ty[i] * g.inv_inertia[i];
+      g.wz[i] += half * g.tz[i] * g.inv_inertia[i];
+      g.x[i] += dt * g.vx[i];
+      g.y[i] += dt * g.vy[i];
+      g.z[i] += dt * g.vz[i];
+      momentum += g.mass[i] * Vec3(g.vx[i], g.vy[i], g.vz[i]);
+      if (g.x[i] >= length) g.x[i] -= length;
+      else if (g.x[i] < 0) g.x[i] += length;
+      // Written so that NaN fails too.
+      const bool inside = g.x[i] >= 0 && g.x[i] < length &&
+                          (!scene_.side_walls || (g.y[i] >= 0 && g.y[i] <= width)) &&
+                          (!scene_.base || g.z[i] >= 0) && std::isfinite(g.y[i] + g.z[i]);
+      escaped |= !inside;
+    }
+    m.gravity_work += dt * gravity.dot(momentum);
+    ++step_;
+    if (escaped) report_escape();
+
+    if (m.neighbors.needs_rebuild(g)) {
+      m.neighbors.build(g);
+      carry_contact_history();
+    }
+    compute_forces(/*advance=*/true);
+    if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
+
+    for (std::size_t i = 0; i < n; ++i) {
+      g.vx[i] += half * g.fx[i] * g.inv_mass[i];
+      g.vy[i] += half * g.fy[i] * g.inv_mass[i];
+      g.vz[i] += half * g.fz[i] * g.inv_mass[i];
+      g.wx[i] += half * g.tx[i] * g.inv_inertia[i];
+      g.wy[i] += half * g.ty[i] * g.inv_inertia[i];
+      g.wz[i] += half * g.tz[i] * g.inv_inertia[i];
+    }
+  }
+}
+
+void Simulation::report_escape() const {
+  const GrainArrays& g = grains_;
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    std::ostringstream why;
+    why << describe(step_, time()) << ": grain " << i << " at (" << g.x[i] << ", " << g.y[i] << ", "
+        << g.z[i] << ") with velocity (" << g.vx[i] << ", " << g.vy[i] << ", " << g.vz[i] << "): ";
+    if (!std::isfinite(g.x[i] + g.y[i] + g.z[i] + g.vx[i] + g.vy[i] + g.vz[i]))
+      throw SimulationError(why.str() + "non-finite position or velocity (the run blew up; "
+                                        "check dt against the collision time)");
+    if (!(g.x[i] >= 0 && g.x[i] < scene_.length))
+      throw SimulationError(why.str() + "moved more than the period L in one step");
+    if (scene_.base && g.z[i] < 0) throw SimulationError(why.str() + "went through the base");
+    if (scene_.side_walls && (g.y[i] < 0 || g.y[i] > scene_.width))
+      throw SimulationError(why.str() + "went through a side wall");
+  }
+}
+
+void Simulation::report_deep_overlap() const {
+  const Impl& m = *impl_;
+  std::ostringstream why;
+  why << describe(step_, time()) << ": overlap of grain " << m.deepest_i;
+  if (m.deepest_j > UINT32_MAX - kWallCount) {
+    static const char* kNames[kWallCount] = {"the base", "the side wall y = 0", "the side wall y = W"};
+    why << " with " << kNames[UINT32_MAX - m.deepest_j];
+  } else {
+    why << " and grain " << m.deepest_j;
+  }
+  why << " is " << m.deepest_overlap << " of a diameter, beyond the limit "
+      << scene_.max_overlap_fraction << " (impact too fast for the stiffness, or dt too large)";
+  throw SimulationError(why.str());
+}
+
+EnergyAudit Simulation::energy() const {
+  const GrainArrays& g = grains_;
+  EnergyAudit e;
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    e.kinetic_translational +=
+        0.5 * g.mass[i] * (g.vx[i] * g.vx[i] + g.vy[i] * g.vy[i] + g.vz[i] * g.vz[i]);
+    e.kinetic_rotational +=
+        0.5 / g.inv_inertia[i] * (g.wx[i] * g.wx[i] + g.wy[i] * g.wy[i] + g.wz[i] * g.wz[i]);
+  }
+  const Impl& m = *impl_;
+  e.elastic = m.elastic;
+  e.gravity_work = m.gravity_work;
+  e.dissipated_normal_damping = m.dissipated.normal_damping;
+  e.dissipated_tangential_damping = m.dissipated.tangential_damping;
+  e.dissipated_sliding = m.dissipated.sliding;
+  const double mechanical = e.kinetic_translational + e.kinetic_rotational + e.elastic;
+  e.residual = e.gravity_work - (mechanical - m.initial_mechanical) -
+               (e.dissipated_normal_damping + e.dissipated_tangential_damping + e.dissipated_sliding);
+  return e;
+}
+
+Sample Simulation::sample() const {
+  const GrainArrays& g = grains_;
+  Sample s;
+  s.step = step_;
+  s.time = time();
+  s.end_time = static_cast<double>(total_steps()) * scene_.dt;
+  Vec3 sum = Vec3::Zero();
+  for (std::size_t i = 0; i < g.size(); ++i) sum += Vec3(g.vx[i], g.vy[i], g.vz[i]);
+  if (g.size()) s.mean_velocity = sum / static_cast<double>(g.size());
+  s.energy = energy();
+  s.kinetic_energy = s.energy.kinetic_translational + s.energy.kinetic_rotational;
+  return s;
+}
+
+std::vector<GrainInit> Simulation::grain_states() const {
+  const GrainArrays& g = grains_;
+  std::vector<GrainInit> out(g.size());
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    out[i].position = Vec3(g.x[i], g.y[i], g.z[i]);
+    out[i].velocity = Vec3(g.vx[i], g.vy[i], g.vz[i]);
+    out[i].spin = Vec3(g.wx[i], g.wy[i], g.wz[i]);
+    out[i].diameter = 2 * g.radius[i];
+  }
+  return out;
+}
+
+RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token stop) {
+  using Clock = std::chrono::steady_clock;
+  const std::uint64_t total = total_steps();
+  const std::uint64_t per_sample = steps_per_sample();
+  // Cancellation is checked at least this often, whatever the sampling interval.
+  constexpr std::uint64_t kMaxChunk = 1000;
+  RunOutcome outcome;
+  {
+    const Sample first = sample();
+    for (Observer* o : observers) o->on_start(*this, first);
+  }
+  auto last_time = Clock::now();
+  std::uint64_t last_step = step_;
+  while (step_ < total) {
+    if (stop.stop_requested()) {
+      outcome.end = RunEnd::kCancelled;
+      outcome.message = "cancelled at " + describe(step_, time());
+      break;
+    }
+    const std::uint64_t to_sample = per_sample - step_ % per_sample;
+    const std::uint64_t chunk = std::min({to_sample, total - step_, kMaxChunk});
+    try {
+      step(chunk);
+    } catch (const SimulationError& e) {
+      outcome.end = RunEnd::kFailed;
+      outcome.message = e.what();
+      break;
+    }
+    if (step_ % per_sample == 0 || step_ == total) {
+      Sample s = sample();
+      const auto now = Clock::now();
+      const double seconds = std::chrono::duration<double>(now - last_time).count();
+      s.steps_per_second = seconds > 0 ? static_cast<double>(step_ - last_step) / seconds : 0;
+      last_time = now;
+      last_step = step_;
+      for (Observer* o : observers) o->on_sample(*this, s);
+    }
+  }
+  for (Observer* o : observers) o->on_finish(*this, outcome);
+  return outcome;
+}
+
+}  // namespace dem
