@@ -1,0 +1,1 @@
+# tests/case: filled in by its owner

@@ -1,0 +1,1 @@
+# tests/engine: filled in by its owner

@@ -1,0 +1,1 @@
+# tests/io: filled in by its owner
