@@ -1,1 +1,21 @@
-# tests/server: filled in by its owner
+# End-to-end tests: the real demd and demctl binaries, over loopback gRPC.
+add_executable(server_integration_tests integration_test.cpp demctl_test.cpp test_server.cpp)
+target_link_libraries(server_integration_tests PRIVATE dem_service dem_case dem_proto
+                      GTest::gtest_main)
+if(TARGET hdf5::hdf5_cpp)
+  target_link_libraries(server_integration_tests PRIVATE hdf5::hdf5_cpp hdf5::hdf5)
+else()
+  target_include_directories(server_integration_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+  target_link_libraries(server_integration_tests PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+endif()
+target_compile_definitions(server_integration_tests PRIVATE
+  DEMD_PATH="$<TARGET_FILE:demd>"
+  DEMCTL_PATH="$<TARGET_FILE:demctl>"
+  EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
+add_dependencies(server_integration_tests demd demctl)
+gtest_discover_tests(server_integration_tests PROPERTIES LABELS integration TIMEOUT 300)
+
+# The job manager and executor without the network.
+add_executable(service_unit_tests executor_test.cpp)
+target_link_libraries(service_unit_tests PRIVATE dem_service GTest::gtest_main)
+gtest_discover_tests(service_unit_tests PROPERTIES LABELS unit)

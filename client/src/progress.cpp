@@ -1,0 +1,86 @@
+#include "progress.hpp"
+
+#include <unistd.h>
+
+#include <cmath>
+
+#include <google/protobuf/util/json_util.h>
+
+namespace demctl {
+
+OutputMode output_mode(bool json) {
+  if (json) return OutputMode::kJson;
+  return isatty(fileno(stdout)) ? OutputMode::kTerminal : OutputMode::kLines;
+}
+
+std::string to_json(const google::protobuf::Message& message) {
+  std::string json;
+  google::protobuf::util::JsonPrintOptions options;
+  options.preserve_proto_field_names = true;
+  (void)google::protobuf::util::MessageToJsonString(message, &json, options);
+  return json;
+}
+
+std::string format_duration(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "?";
+  char text[32];
+  const long s = std::lround(seconds);
+  if (s < 60)
+    std::snprintf(text, sizeof text, "%ld s", s);
+  else if (s < 3600)
+    std::snprintf(text, sizeof text, "%ld min %02ld s", s / 60, s % 60);
+  else
+    std::snprintf(text, sizeof text, "%ld h %02ld min", s / 3600, (s / 60) % 60);
+  return text;
+}
+
+void ProgressDisplay::event(const dem::v1::JobEvent& event) {
+  if (mode_ == OutputMode::kJson) {
+    std::fprintf(out_, "%s\n", to_json(event).c_str());
+    std::fflush(out_);
+    return;
+  }
+  if (event.has_sample()) {
+    sample(event.sample());
+    return;
+  }
+  if (!event.has_job() || event.job().state() == last_state_) return;
+  finish();
+  const dem::v1::Job& job = event.job();
+  last_state_ = job.state();
+  std::fprintf(out_, "%s %s", job.name().c_str(), dem::v1::JobState_Name(job.state()).c_str());
+  if (job.state() == dem::v1::QUEUED || job.state() == dem::v1::RUNNING)
+    std::fprintf(out_, " (%llu grains)", static_cast<unsigned long long>(job.grain_count()));
+  if (!job.error().empty()) std::fprintf(out_, ": %s", job.error().c_str());
+  std::fprintf(out_, "\n");
+  std::fflush(out_);
+}
+
+void ProgressDisplay::sample(const dem::v1::Sample& s) {
+  // Remaining wall time from the engine's current rate: steps left over steps per second.
+  const double dt = s.step() > 0 ? s.time() / static_cast<double>(s.step()) : 0;
+  const double eta = dt > 0 && s.steps_per_second() > 0
+                         ? (s.end_time() - s.time()) / dt / s.steps_per_second()
+                         : NAN;
+  const auto& v = s.mean_velocity();
+  const double percent = s.end_time() > 0 ? 100 * s.time() / s.end_time() : 0;
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "t %.3f / %.3f (%3.0f%%)  V (%.4f, %.4f, %.4f)  KE %.4g  %.0f steps/s  ETA %s",
+                s.time(), s.end_time(), percent, v.x(), v.y(), v.z(), s.kinetic_energy(),
+                s.steps_per_second(), format_duration(eta).c_str());
+  if (mode_ == OutputMode::kTerminal) {
+    std::fprintf(out_, "\r%s\033[K", line);
+    line_open_ = true;
+  } else {
+    std::fprintf(out_, "%s\n", line);
+  }
+  std::fflush(out_);
+}
+
+void ProgressDisplay::finish() {
+  if (line_open_) std::fprintf(out_, "\n");
+  line_open_ = false;
+}
+
+}  // namespace demctl

@@ -1,0 +1,50 @@
+// A DEM server: the job manager, a local executor and the gRPC service, listening on an
+// address or only in process (what `demctl run` uses, so that a local run goes through the
+// very same service as a remote one).
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include <grpcpp/grpcpp.h>
+
+#include "dem/service/grpc_service.hpp"
+#include "dem/service/job_manager.hpp"
+
+namespace dem::service {
+
+struct ServerOptions {
+  std::string listen = "127.0.0.1:50051";  // empty: in process only
+  std::filesystem::path data_dir;
+  std::size_t slots = 1;  // jobs running at once
+  std::size_t max_queued = 0;
+  CaseLimits limits;
+};
+
+class Server {
+ public:
+  // Throws std::runtime_error if the address cannot be bound.
+  explicit Server(ServerOptions options);
+  ~Server();
+
+  int port() const { return port_; }  // the bound port (useful with port 0)
+  std::shared_ptr<grpc::Channel> in_process_channel();
+  JobManager& jobs() { return *jobs_; }
+  // Blocks until shutdown() is called from another thread.
+  void wait();
+  // Stops the jobs (they end CANCELLED), ends the streams, stops the gRPC server.
+  void shutdown();
+
+ private:
+  ServerOptions options_;
+  std::unique_ptr<JobManager> jobs_;
+  std::unique_ptr<DemServiceImpl> service_;
+  std::unique_ptr<grpc::Server> server_;
+  int port_ = 0;
+  bool shut_down_ = false;
+};
+
+// "0.1.0 (git 1a2b3c4)": the version written into every result file.
+const char* code_version();
+
+}  // namespace dem::service

@@ -1,0 +1,66 @@
+// demd: the DEM server. Hosts runs as jobs on a local pool and serves DemService over gRPC.
+#include <csignal>
+#include <cstdlib>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include "dem/service/server.hpp"
+
+int main(int argc, char** argv) {
+  dem::service::ServerOptions options;
+  options.data_dir = "dem-data";
+  CLI::App app{"demd: DEM simulation server (gRPC service dem.v1.DemService)"};
+  app.set_version_flag("--version", dem::service::code_version());
+  app.add_option("--listen", options.listen, "address to listen on (host:port)")
+      ->capture_default_str();
+  app.add_option("--data", options.data_dir, "folder for results (created if missing)")
+      ->capture_default_str();
+  app.add_option("--slots", options.slots, "jobs that run at once")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.add_option("--max-queued", options.max_queued,
+                 "jobs that may wait beyond the running ones (0: no limit)")
+      ->capture_default_str();
+  app.add_option("--max-grains", options.limits.max_grains, "largest case accepted (0: no limit)")
+      ->capture_default_str();
+  app.add_option("--max-duration", options.limits.max_duration,
+                 "longest simulated duration accepted, sqrt(D/g) (0: no limit)")
+      ->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  if (options.listen.empty()) {
+    spdlog::error("--listen: an address is required (host:port)");
+    return 64;
+  }
+
+  // Signals are taken by one thread with sigwait, so that shutdown runs as normal code.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  std::unique_ptr<dem::service::Server> server;
+  try {
+    server = std::make_unique<dem::service::Server>(options);
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 69;
+  }
+  spdlog::info("demd {} listening on {} (port {}), data in {}, {} slot(s)",
+               dem::service::code_version(), options.listen, server->port(),
+               std::filesystem::absolute(options.data_dir).string(), options.slots);
+
+  std::jthread signal_thread([&] {
+    int signal = 0;
+    sigwait(&signals, &signal);
+    spdlog::info("signal {}: stopping jobs and shutting down", signal);
+    server->shutdown();
+  });
+  server->wait();
+  spdlog::info("demd stopped");
+  // The signal thread may still wait if the server stopped another way.
+  signal_thread.detach();
+  return 0;
+}

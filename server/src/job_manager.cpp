@@ -1,0 +1,295 @@
+#include "dem/service/job_manager.hpp"
+
+#include <array>
+#include <fstream>
+#include <system_error>
+
+#include "dem/io/result_writer.hpp"
+#include "dem/simulation.hpp"
+
+namespace dem::service {
+namespace {
+
+using dem::v1::Job;
+using dem::v1::JobEvent;
+using dem::v1::JobState;
+
+std::int64_t now_unix_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// 128 random bits from the kernel's generator: a job name is a capability to read its results,
+// so it must not be guessable from other names.
+std::string random_id() {
+  std::array<unsigned char, 16> bytes{};
+  std::ifstream urandom("/dev/urandom", std::ios::binary);
+  urandom.read(reinterpret_cast<char*>(bytes.data()), bytes.size());
+  if (!urandom) throw std::runtime_error("cannot read /dev/urandom for a job id");
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string id;
+  for (unsigned char b : bytes) {
+    id.push_back(kHex[b >> 4]);
+    id.push_back(kHex[b & 15]);
+  }
+  return id;
+}
+
+bool terminal(JobState s) {
+  return s == dem::v1::SUCCEEDED || s == dem::v1::FAILED || s == dem::v1::CANCELLED;
+}
+
+void to_proto(const dem::Sample& s, dem::v1::Sample& out) {
+  out.set_step(s.step);
+  out.set_time(s.time);
+  out.set_end_time(s.end_time);
+  out.mutable_mean_velocity()->set_x(s.mean_velocity.x());
+  out.mutable_mean_velocity()->set_y(s.mean_velocity.y());
+  out.mutable_mean_velocity()->set_z(s.mean_velocity.z());
+  out.set_kinetic_energy(s.kinetic_energy);
+  out.set_steps_per_second(s.steps_per_second);
+}
+
+}  // namespace
+
+std::string job_name(std::string_view id) { return "jobs/" + std::string(id); }
+
+std::string job_id(std::string_view name) {
+  constexpr std::string_view kPrefix = "jobs/";
+  if (!name.starts_with(kPrefix) || name.size() == kPrefix.size()) return {};
+  const std::string_view id = name.substr(kPrefix.size());
+  for (char c : id)
+    if (!std::isalnum(static_cast<unsigned char>(c))) return {};
+  return std::string(id);
+}
+
+struct JobManager::Record {
+  Job job;
+  dem::Scene scene;
+  std::string case_json;
+  std::filesystem::path result;
+  std::vector<JobEvent> events;  // event k has sequence k + 1
+};
+
+// Feeds the live stream: every sample becomes an event and the job's progress.
+class JobStreamObserver final : public dem::Observer {
+ public:
+  using Publish = std::function<void(const dem::Sample&)>;
+  explicit JobStreamObserver(Publish publish) : publish_(std::move(publish)) {}
+  void on_sample(const dem::Simulation&, const dem::Sample& s) override { publish_(s); }
+
+ private:
+  Publish publish_;
+};
+
+JobManager::JobManager(JobManagerOptions options, std::unique_ptr<Executor> executor)
+    : options_(std::move(options)), executor_(std::move(executor)) {
+  std::filesystem::create_directories(options_.data_dir / "jobs");
+}
+
+JobManager::~JobManager() { shutdown(); }
+
+JobManager::Record& JobManager::find(std::string_view name) const {
+  const auto it = jobs_.find(name);
+  if (it == jobs_.end()) {
+    if (job_id(name).empty())
+      throw ServiceError(ServiceError::Code::kInvalidArgument,
+                         "name: '" + std::string(name) + "' is not a job name (jobs/{id})");
+    throw ServiceError(ServiceError::Code::kNotFound, "no job " + std::string(name));
+  }
+  return *it->second;
+}
+
+void JobManager::publish(Record& r, JobEvent event) {
+  event.set_sequence(r.events.size() + 1);
+  r.events.push_back(std::move(event));
+  changed_.notify_all();
+}
+
+void JobManager::change_state(Record& r, JobState state, const std::string& error) {
+  r.job.set_state(state);
+  if (!error.empty()) r.job.set_error(error);
+  if (state == dem::v1::RUNNING) r.job.set_start_time_unix_ms(now_unix_ms());
+  if (terminal(state)) {
+    r.job.set_end_time_unix_ms(now_unix_ms());
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(r.result, ec);
+    if (!ec) r.job.set_result_size(size);
+  }
+  JobEvent event;
+  *event.mutable_job() = r.job;
+  publish(r, std::move(event));
+}
+
+Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id) {
+  dem::Scene scene;
+  try {
+    scene = scene_from_case(c, options_.limits);
+  } catch (const CaseError& e) {
+    throw ServiceError(ServiceError::Code::kInvalidArgument, e.what());
+  }
+  auto record = std::make_shared<Record>();
+  {
+    std::lock_guard lock(mutex_);
+    if (stopping_)
+      throw ServiceError(ServiceError::Code::kFailedPrecondition, "the server is shutting down");
+    if (!request_id.empty()) {
+      const auto known = by_request_id_.find(request_id);
+      if (known != by_request_id_.end()) return jobs_.at(known->second)->job;
+    }
+    if (options_.max_queued > 0) {
+      std::size_t queued = 0;
+      for (const auto& [name, r] : jobs_) queued += r->job.state() == dem::v1::QUEUED;
+      if (queued >= options_.max_queued)
+        throw ServiceError(ServiceError::Code::kResourceExhausted,
+                           "the queue is full (" + std::to_string(options_.max_queued) +
+                               " jobs waiting, the server's --max-queued)");
+    }
+    const std::string id = random_id();
+    const std::string name = job_name(id);
+    record->job.set_name(name);
+    *record->job.mutable_case_() = c;
+    record->job.set_create_time_unix_ms(now_unix_ms());
+    record->job.set_grain_count(scene.initial_grains.empty() ? scene.grain_count
+                                                             : scene.initial_grains.size());
+    record->scene = std::move(scene);
+    record->case_json = case_to_json(c);
+    const std::filesystem::path folder = options_.data_dir / "jobs" / id;
+    std::filesystem::create_directories(folder);
+    record->result = folder / "result.h5";
+    jobs_.emplace(name, record);
+    order_.push_back(name);
+    if (!request_id.empty()) by_request_id_.emplace(request_id, name);
+    change_state(*record, dem::v1::QUEUED);
+  }
+  executor_->post(job_id(record->job.name()),
+                  [this, record](std::stop_token stop) { run(record, stop); });
+  return record->job;
+}
+
+void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
+  {
+    std::lock_guard lock(mutex_);
+    if (record->job.state() != dem::v1::QUEUED) return;
+    change_state(*record, dem::v1::RUNNING);
+  }
+  JobState end_state = dem::v1::FAILED;
+  std::string error;
+  try {
+    dem::Simulation simulation(record->scene);
+    dem::io::ResultWriter writer(record->result.string(),
+                                 {.case_json = record->case_json,
+                                  .code_version = options_.code_version});
+    JobStreamObserver stream([this, &record](const dem::Sample& s) {
+      JobEvent event;
+      to_proto(s, *event.mutable_sample());
+      std::lock_guard lock(mutex_);
+      *record->job.mutable_progress() = event.sample();
+      publish(*record, std::move(event));
+    });
+    dem::Observer* const observers[] = {&writer, &stream};
+    const dem::RunOutcome outcome = simulation.run(observers, stop);
+    switch (outcome.end) {
+      case dem::RunEnd::kDuration: end_state = dem::v1::SUCCEEDED; break;
+      case dem::RunEnd::kCancelled: end_state = dem::v1::CANCELLED; break;
+      case dem::RunEnd::kFailed:
+        end_state = dem::v1::FAILED;
+        error = outcome.message;
+        break;
+    }
+    if (!writer.error().empty()) {
+      end_state = dem::v1::FAILED;
+      error = (error.empty() ? "" : error + "; ") + "writing the result file: " + writer.error();
+    }
+  } catch (const std::exception& e) {
+    end_state = dem::v1::FAILED;
+    error = e.what();
+  }
+  std::lock_guard lock(mutex_);
+  change_state(*record, end_state, error);
+}
+
+Job JobManager::get(std::string_view name) const {
+  std::lock_guard lock(mutex_);
+  return find(name).job;
+}
+
+std::vector<Job> JobManager::list(std::size_t page_size, std::string_view page_token,
+                                  std::string* next_page_token) const {
+  std::lock_guard lock(mutex_);
+  std::size_t begin = 0;
+  if (!page_token.empty()) {
+    const auto it = std::find(order_.begin(), order_.end(), page_token);
+    if (it == order_.end())
+      throw ServiceError(ServiceError::Code::kInvalidArgument,
+                         "page_token: not a token this server gave");
+    begin = static_cast<std::size_t>(it - order_.begin()) + 1;
+  }
+  if (page_size == 0) page_size = order_.size();
+  std::vector<Job> jobs;
+  for (std::size_t i = begin; i < order_.size() && jobs.size() < page_size; ++i)
+    jobs.push_back(jobs_.at(order_[i])->job);
+  if (next_page_token) {
+    next_page_token->clear();
+    if (!jobs.empty() && begin + jobs.size() < order_.size())
+      *next_page_token = jobs.back().name();
+  }
+  return jobs;
+}
+
+Job JobManager::cancel(std::string_view name) {
+  std::unique_lock lock(mutex_);
+  Record& r = find(name);
+  if (terminal(r.job.state())) return r.job;
+  const JobState before = r.job.state();
+  const std::string id = job_id(r.job.name());
+  lock.unlock();
+  // A queued job is dropped by the executor and never runs, so it is marked here; a running
+  // one stops at its next check and run() records CANCELLED with what it computed so far.
+  executor_->cancel(id);
+  lock.lock();
+  if (before == dem::v1::QUEUED && r.job.state() == dem::v1::QUEUED)
+    change_state(r, dem::v1::CANCELLED);
+  return r.job;
+}
+
+JobManager::EventBatch JobManager::events_after(
+    std::string_view name, std::uint64_t after,
+    std::chrono::steady_clock::time_point deadline) const {
+  std::unique_lock lock(mutex_);
+  const Record& r = find(name);
+  changed_.wait_until(lock, deadline, [&] { return r.events.size() > after; });
+  EventBatch batch;
+  for (std::size_t k = after; k < r.events.size(); ++k) batch.events.push_back(r.events[k]);
+  batch.ended = terminal(r.job.state()) && after + batch.events.size() == r.events.size();
+  return batch;
+}
+
+std::filesystem::path JobManager::result_path(std::string_view name) const {
+  std::lock_guard lock(mutex_);
+  const Record& r = find(name);
+  if (!terminal(r.job.state()))
+    throw ServiceError(ServiceError::Code::kFailedPrecondition,
+                       std::string(name) + " is " + dem::v1::JobState_Name(r.job.state()) +
+                           "; its result exists once it has ended");
+  if (!std::filesystem::exists(r.result))
+    throw ServiceError(ServiceError::Code::kFailedPrecondition,
+                       std::string(name) + " ended without a result file: " + r.job.error());
+  return r.result;
+}
+
+void JobManager::shutdown() {
+  {
+    std::lock_guard lock(mutex_);
+    if (stopping_) return;
+    stopping_ = true;
+  }
+  executor_->shutdown();
+  // Jobs the executor dropped from its queue never ran.
+  std::lock_guard lock(mutex_);
+  for (auto& [name, r] : jobs_)
+    if (r->job.state() == dem::v1::QUEUED) change_state(*r, dem::v1::CANCELLED, "server shut down");
+}
+
+}  // namespace dem::service
