@@ -99,7 +99,7 @@ dem::v1::Job submit(Session& s, const dem::v1::Case& c, const std::string& reque
 
 // Follows a job to its end; returns its last snapshot.
 dem::v1::Job watch(Session& s, const std::string& name, std::uint64_t after = 0) {
-  demctl::ProgressDisplay display(s.mode);
+  demctl::ProgressDisplay display(s.mode, /*replaying=*/after == 0);
   dem::v1::WatchJobRequest request;
   request.set_name(name);
   request.set_after_sequence(after);
@@ -207,7 +207,11 @@ int run_local(const std::string& case_path, fs::path output, bool json) {
 
   int code = 0;
   {
-    dem::service::Server server({.listen = "", .data_dir = data_dir, .slots = 1});
+    dem::service::ServerOptions options;
+    options.listen = "";  // in process only
+    options.data_dir = data_dir;
+    options.slots = 1;
+    dem::service::Server server(options);
     Session s;
     s.server = "the in-process server";
     s.mode = demctl::output_mode(json);

@@ -45,6 +45,7 @@ void ProgressDisplay::event(const dem::v1::JobEvent& event) {
     return;
   }
   if (!event.has_job() || event.job().state() == last_state_) return;
+  if (event.sequence() == 0 && replaying_) return;
   finish();
   const dem::v1::Job& job = event.job();
   last_state_ = job.state();

@@ -16,7 +16,10 @@ OutputMode output_mode(bool json);
 
 class ProgressDisplay {
  public:
-  explicit ProgressDisplay(OutputMode mode, std::FILE* out = stdout) : mode_(mode), out_(out) {}
+  // `replaying`: the stream replays the log from its start, so its leading snapshot (sequence
+  // 0) says nothing the log will not say, in order; it is shown only when resuming.
+  ProgressDisplay(OutputMode mode, bool replaying, std::FILE* out = stdout)
+      : mode_(mode), replaying_(replaying), out_(out) {}
   void event(const dem::v1::JobEvent& event);
   // Ends an updating line so that what follows starts on its own line.
   void finish();
@@ -24,6 +27,7 @@ class ProgressDisplay {
  private:
   void sample(const dem::v1::Sample& s);
   OutputMode mode_;
+  bool replaying_;
   std::FILE* out_;
   bool line_open_ = false;
   dem::v1::JobState last_state_ = dem::v1::JOB_STATE_UNSPECIFIED;
