@@ -2,7 +2,7 @@
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 
-add_library(dem_proto STATIC dem/v1/dem.proto)
+add_library(dem_proto STATIC dem/v1/dem.proto grpc/health/v1/health.proto)
 target_link_libraries(dem_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 target_include_directories(dem_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 set_target_properties(dem_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -21,6 +21,7 @@
 #include "dem/service/case.hpp"
 #include "dem/service/server.hpp"
 #include "dem/v1/dem.grpc.pb.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "progress.hpp"
 
 namespace {
@@ -293,6 +294,8 @@ int main(int argc, char** argv) {
   CLI::App* list_cmd = app.add_subcommand("list", "list the server's jobs");
   CLI::App* cancel_cmd = app.add_subcommand("cancel", "cancel a queued or running job");
   cancel_cmd->add_option("JOB", job, "job name")->required();
+  CLI::App* health_cmd = app.add_subcommand(
+      "health", "check that the server is serving (exit 0) or not (exit 69)");
   CLI::App* fetch_cmd = app.add_subcommand("fetch", "download a job's result file");
   fetch_cmd->add_option("JOB", job, "job name")->required();
   fetch_cmd->add_option("-o,--output", output, "where to write it")->required();
@@ -317,6 +320,24 @@ int main(int argc, char** argv) {
         return 0;
       }
       return exit_code(watch(s, j.name()).state());
+    }
+    if (*health_cmd) {
+      auto health = grpc::health::v1::Health::NewStub(
+          grpc::CreateChannel(server, grpc::InsecureChannelCredentials()));
+      grpc::health::v1::HealthCheckRequest request;
+      grpc::health::v1::HealthCheckResponse response;
+      grpc::ClientContext context;
+      context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+      check(health->Check(&context, request, &response), "health", server);
+      const std::string status =
+          grpc::health::v1::HealthCheckResponse::ServingStatus_Name(response.status());
+      if (s.mode == demctl::OutputMode::kJson)
+        std::printf("%s\n", demctl::to_json(response).c_str());
+      else
+        std::printf("%s %s\n", server.c_str(), status.c_str());
+      return response.status() == grpc::health::v1::HealthCheckResponse::SERVING
+                 ? 0
+                 : kExitUnavailable;
     }
     if (*watch_cmd) return exit_code(watch(s, as_job_name(job), after).state());
     if (*get_cmd || *cancel_cmd) {

@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include <grpcpp/health_check_service_interface.h>
+
 #include "dem/service/version.hpp"
 
 namespace dem::service {
@@ -16,6 +18,9 @@ Server::Server(ServerOptions options) : options_(std::move(options)) {
                         .code_version = code_version()},
       std::make_unique<LocalExecutor>(options_.slots));
   service_ = std::make_unique<DemServiceImpl>(*jobs_);
+  // The standard grpc.health.v1 service, for `demctl health`, container health checks and
+  // load balancers; it says NOT_SERVING from the start of a shutdown.
+  grpc::EnableDefaultHealthCheckService(true);
   grpc::ServerBuilder builder;
   if (!options_.listen.empty())
     builder.AddListeningPort(options_.listen, grpc::InsecureServerCredentials(), &port_);
@@ -41,6 +46,7 @@ void Server::wait() { server_->Wait(); }
 void Server::shutdown() {
   if (shut_down_) return;
   shut_down_ = true;
+  if (auto* health = server_->GetHealthCheckService()) health->SetServingStatus(false);
   jobs_->shutdown();
   service_->stop_streams();
   server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));

@@ -63,6 +63,7 @@ TEST_F(DemctlTest, ExitCodesFollowSysexits) {
   const ProcessResult down = run_process({DEMCTL_PATH, "--server", "127.0.0.1:1", "list"});
   EXPECT_EQ(down.exit_code, 69) << down.output;
   EXPECT_EQ(run_process({DEMCTL_PATH, "list"}, {"DEM_SERVER=127.0.0.1:1"}).exit_code, 69);
+  EXPECT_EQ(run_process({DEMCTL_PATH, "--server", "127.0.0.1:1", "health"}).exit_code, 69);
 }
 
 TEST_F(DemctlTest, FailedRunExitsNonZeroAndKeepsWhatWasComputed) {
@@ -104,6 +105,10 @@ TEST_F(DemctlTest, SubmitWatchGetListFetchAgainstAServer) {
   ASSERT_EQ(fetched.exit_code, 0) << fetched.output;
   H5::H5File h5(output.string(), H5F_ACC_RDONLY);
   EXPECT_TRUE(h5.nameExists("/timeseries/kinetic_energy"));
+
+  const ProcessResult health = run_process({DEMCTL_PATH, "--server", server, "health"});
+  EXPECT_EQ(health.exit_code, 0) << health.output;
+  EXPECT_NE(health.output.find("SERVING"), std::string::npos) << health.output;
 
   const ProcessResult unknown = run_process(
       {DEMCTL_PATH, "--server", server, "get", "jobs/0123456789abcdef0123456789abcdef"});
