@@ -59,6 +59,11 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
          g.radius, g.mass, g.inv_mass, g.inv_inertia);
   for (std::size_t i = 0; i < n; ++i) {
     const GrainInit& s = start[i];
+    if (!s.position.allFinite() || !s.velocity.allFinite() || !s.spin.allFinite())
+      throw std::invalid_argument("grain " + std::to_string(i) +
+                                  " of the start state: non-finite position, velocity or spin");
+    if (!(s.diameter > 0) || !std::isfinite(s.diameter))
+      throw std::invalid_argument("grain " + std::to_string(i) + " of the start state: diameter must be > 0");
     g.x[i] = s.position.x() - scene_.length * std::floor(s.position.x() / scene_.length);
     g.y[i] = s.position.y();
     g.z[i] = s.position.z();
@@ -308,6 +313,7 @@ void Simulation::step(std::uint64_t count) {
     compute_forces(/*advance=*/true);
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
 
+    double check = 0;  // non-finite forces show up here, in the step that produced them
     for (std::size_t i = 0; i < n; ++i) {
       g.vx[i] += half * g.fx[i] * g.inv_mass[i];
       g.vy[i] += half * g.fy[i] * g.inv_mass[i];
@@ -315,7 +321,9 @@ void Simulation::step(std::uint64_t count) {
       g.wx[i] += half * g.tx[i] * g.inv_inertia[i];
       g.wy[i] += half * g.ty[i] * g.inv_inertia[i];
       g.wz[i] += half * g.tz[i] * g.inv_inertia[i];
+      check += (g.vx[i] + g.vy[i] + g.vz[i]) + (g.wx[i] + g.wy[i] + g.wz[i]);
     }
+    if (!std::isfinite(check)) report_escape();
   }
 }
 
@@ -325,8 +333,9 @@ void Simulation::report_escape() const {
     std::ostringstream why;
     why << describe(step_, time()) << ": grain " << i << " at (" << g.x[i] << ", " << g.y[i] << ", "
         << g.z[i] << ") with velocity (" << g.vx[i] << ", " << g.vy[i] << ", " << g.vz[i] << "): ";
-    if (!std::isfinite(g.x[i] + g.y[i] + g.z[i] + g.vx[i] + g.vy[i] + g.vz[i]))
-      throw SimulationError(why.str() + "non-finite position or velocity (the run blew up; "
+    if (!std::isfinite(g.x[i] + g.y[i] + g.z[i] + g.vx[i] + g.vy[i] + g.vz[i] + g.wx[i] +
+                       g.wy[i] + g.wz[i]))
+      throw SimulationError(why.str() + "non-finite position, velocity or spin (the run blew up; "
                                         "check dt against the collision time)");
     if (!(g.x[i] >= 0 && g.x[i] < scene_.length))
       throw SimulationError(why.str() + "moved more than the period L in one step");
@@ -334,6 +343,8 @@ void Simulation::report_escape() const {
     if (scene_.side_walls && (g.y[i] < 0 || g.y[i] > scene_.width))
       throw SimulationError(why.str() + "went through a side wall");
   }
+  // Only reached if the sums overflowed without any single value being non-finite.
+  throw SimulationError(describe(step_, time()) + ": velocities overflow (the run blew up)");
 }
 
 void Simulation::report_deep_overlap() const {

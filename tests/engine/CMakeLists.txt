@@ -1,1 +1,16 @@
-# tests/engine: filled in by its owner
+# Engine tests. Two executables so that ctest labels follow them:
+#   engine_unit_tests     label `unit`    (fast: conversions, state files)
+#   engine_physics_tests  label `physics` (the physics against known answers, docs/validation.md)
+# `ninja engine_tests` builds both.
+file(GLOB ENGINE_UNIT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit_*.cpp)
+file(GLOB ENGINE_PHYSICS_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/physics_*.cpp)
+
+add_executable(engine_unit_tests ${ENGINE_UNIT_TEST_SOURCES})
+target_link_libraries(engine_unit_tests PRIVATE dem_engine GTest::gtest_main)
+gtest_discover_tests(engine_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+add_executable(engine_physics_tests ${ENGINE_PHYSICS_TEST_SOURCES})
+target_link_libraries(engine_physics_tests PRIVATE dem_engine GTest::gtest_main)
+gtest_discover_tests(engine_physics_tests PROPERTIES LABELS physics TIMEOUT 300 DISCOVERY_TIMEOUT 60)
+
+add_custom_target(engine_tests DEPENDS engine_unit_tests engine_physics_tests)

@@ -75,7 +75,10 @@ inline ContactForce evaluate_contact(const PairCoefficients& c, bool clip_attrac
     if (f_t_norm > f_max) {
       // Sliding: cap at Coulomb and reset the spring to be consistent with the capped force.
       f_t *= f_max / f_t_norm;
-      spring = -(f_t + c.gamma_t * v_t) / c.k_t;
+      if (c.k_t > 0)
+        spring = -(f_t + c.gamma_t * v_t) / c.k_t;
+      else
+        spring.setZero();  // no spring (k_t = 0, an explicit-form choice): nothing to keep
     }
     const double new_length2 = spring.squaredNorm();
     const double work_on_contact = -f_t.dot(v_t) * dt;  // energy taken from relative motion

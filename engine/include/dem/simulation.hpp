@@ -73,7 +73,7 @@ class Simulation {
   void compute_forces_impl(bool advance);
   void carry_contact_history();
   [[noreturn]] void report_deep_overlap() const;
-  void report_escape() const;  // throws SimulationError naming the grain and the cause
+  [[noreturn]] void report_escape() const;  // throws SimulationError naming the grain and the cause
 
   Scene scene_;
   GrainArrays grains_;

@@ -1,0 +1,257 @@
+// Conservation laws and invariances (physics.md, "checks with known answers"): energy of an
+// elastic, frictionless gas to O(dt^2); momentum without walls; independence of the periodic
+// seam; bitwise reproducibility; contact history across neighbour-list rebuilds; the energy
+// audit of a dense flowing case.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <random>
+
+#include "dem/materials.hpp"
+#include "dem/simulation.hpp"
+#include "test_util.hpp"
+
+namespace dem {
+namespace {
+
+using test::kPi;
+
+// ---- Elastic, frictionless gas, no gravity, no walls --------------------------------------
+
+// 125 grains on a cubic lattice of spacing 1.1 D in the middle of the box, random velocities
+// in [-1, 1]^3 sqrt(gD): they collide while the cloud expands in y and z (no walls there, the
+// engine lets y and z be unbounded) and across the periodic seam in x (L = 12).
+Scene elastic_gas(double dt) {
+  Scene s = test::empty_scene(12, 20);
+  s.grain_grain = restitution_form(1.0, 1.0, 0.0, 2e5);  // e_n = 1 (no damping), mu = 0
+  s.dt = dt;
+  std::mt19937_64 rng(7);
+  auto u = [&] { return static_cast<double>(rng() >> 11) * 0x1.0p-53 * 2 - 1; };
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j)
+      for (int k = 0; k < 5; ++k)
+        s.initial_grains.push_back(
+            test::grain(Vec3(3.5 + 1.1 * i, 7.8 + 1.1 * j, 7.8 + 1.1 * k), Vec3(u(), u(), u())));
+  return s;
+}
+
+struct Drift {
+  double max_energy_error = 0;  // max |E(t) - E(0)| / E(0), E = kinetic + elastic
+  double max_momentum_error = 0;  // max |P(t) - P(0)| / sum m |v(0)|
+  std::uint64_t contacts_seen = 0;
+};
+
+Drift run_gas(double dt, double duration) {
+  Simulation sim(elastic_gas(dt));
+  auto mechanical = [&] {
+    const EnergyAudit e = sim.energy();
+    return e.kinetic_translational + e.kinetic_rotational + e.elastic;
+  };
+  auto momentum = [&] {
+    const GrainArrays& g = sim.grains();
+    Vec3 p = Vec3::Zero();
+    for (std::size_t i = 0; i < g.size(); ++i) p += g.mass[i] * Vec3(g.vx[i], g.vy[i], g.vz[i]);
+    return p;
+  };
+  double scale = 0;
+  for (std::size_t i = 0; i < sim.grains().size(); ++i)
+    scale += sim.grains().mass[i] *
+             Vec3(sim.grains().vx[i], sim.grains().vy[i], sim.grains().vz[i]).norm();
+  const double e0 = mechanical();
+  const Vec3 p0 = momentum();
+  Drift d;
+  const auto steps = static_cast<std::uint64_t>(std::llround(duration / dt));
+  for (std::uint64_t k = 0; k < steps; ++k) {
+    sim.step(1);
+    d.max_energy_error = std::max(d.max_energy_error, std::abs(mechanical() - e0) / e0);
+    d.max_momentum_error = std::max(d.max_momentum_error, (momentum() - p0).norm() / scale);
+    d.contacts_seen += sim.contact_count();
+  }
+  return d;
+}
+
+TEST(Conservation, ElasticEnergyErrorShrinksAsDtSquared) {
+  // t_c = pi sqrt(m_eff / k_n) = 4.97e-3 for e_n = 1: dt = t_c / 20 and t_c / 40.
+  const double t_c = kPi * std::sqrt(0.5 / 2e5);
+  const Drift coarse = run_gas(t_c / 20, 1.0);
+  const Drift fine = run_gas(t_c / 40, 1.0);
+  test::report("energy_error_dt_tc/20", coarse.max_energy_error);
+  test::report("energy_error_dt_tc/40", fine.max_energy_error);
+  test::report("ratio", coarse.max_energy_error / fine.max_energy_error);
+  ASSERT_GT(coarse.contacts_seen, 1000u) << "the gas must collide";
+  // Velocity-Verlet: the energy error is bounded (no secular drift) and O(dt^2).
+  EXPECT_LT(coarse.max_energy_error, 5e-3);
+  EXPECT_GE(coarse.max_energy_error / fine.max_energy_error, 3.0);
+  EXPECT_LE(coarse.max_energy_error / fine.max_energy_error, 5.0);
+}
+
+TEST(Conservation, MomentumWithoutWalls) {
+  const Drift d = run_gas(kPi * std::sqrt(0.5 / 2e5) / 20, 1.0);
+  test::report("momentum_error", d.max_momentum_error);
+  ASSERT_GT(d.contacts_seen, 1000u);
+  // Pairwise forces cancel exactly up to the rounding of each addition.
+  EXPECT_LT(d.max_momentum_error, 1e-13);
+}
+
+// ---- A small dense flowing bed -----------------------------------------------------------
+
+// The FCC bed (288 grains, 6 x 4 x 3 cells, L = 8.49, W = 6.26) at theta = 30 degrees, run for
+// 0.2 time units from the lattice so that it is dense, in contact everywhere and flowing.
+const std::vector<GrainInit>& flowing_bed_state() {
+  static const std::vector<GrainInit> state = [] {
+    Simulation sim(test::bed_scene(test::fcc_bed(6, 4, 3, 0.3, 11)));
+    sim.step(2000);
+    return sim.grain_states();
+  }();
+  return state;
+}
+
+Scene flowing_bed_scene() {
+  Scene s = test::bed_scene(test::fcc_bed(6, 4, 3, 0.3, 11));
+  s.initial_grains = flowing_bed_state();
+  return s;
+}
+
+TEST(Conservation, PeriodicSeamIndependence) {
+  // Shifting every grain by s in x (mod L) moves the seam through the bed. The physics is
+  // the same; the arithmetic is not quite: x + s mod L is rounded, and the relative vectors
+  // x_i - x_j - L round((x_i - x_j)/L) then differ in their last bits. The pair order (and so
+  // the summation order) is the same, as the neighbour rows are sorted by grain index. Those
+  // 1e-16 differences are amplified by the dense bed's chaotic dynamics: over 1000 steps they
+  // stay far below 1e-10 of the mean velocity, which is the tolerance.
+  const Scene a = flowing_bed_scene();
+  Scene b = a;
+  const double shift = 3.3;
+  for (GrainInit& g : b.initial_grains) g.position.x() = std::fmod(g.position.x() + shift, a.length);
+  Simulation sa(a), sb(b);
+  ASSERT_GT(sa.contact_count(), 300u) << "the bed must be dense";
+  sa.step(1000);
+  sb.step(1000);
+  const Vec3 va = sa.sample().mean_velocity, vb = sb.sample().mean_velocity;
+  test::report("mean_vx", va.x());
+  test::report("relative_difference", (va - vb).norm() / va.norm());
+  EXPECT_GT(va.x(), 0.05) << "the bed must flow";
+  EXPECT_LT((va - vb).norm() / va.norm(), 1e-10);
+  // Positions agree too, once the shift is undone.
+  double worst = 0;
+  for (std::size_t i = 0; i < sa.grain_count(); ++i) {
+    double dx = sb.grains().x[i] - shift - sa.grains().x[i];
+    dx -= a.length * std::round(dx / a.length);
+    worst = std::max({worst, std::abs(dx), std::abs(sb.grains().z[i] - sa.grains().z[i])});
+  }
+  test::report("max_position_difference", worst);
+  EXPECT_LT(worst, 1e-10);
+}
+
+bool bitwise_equal(const std::vector<GrainInit>& a, const std::vector<GrainInit>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      if (std::bit_cast<std::uint64_t>(a[i].position[k]) != std::bit_cast<std::uint64_t>(b[i].position[k]) ||
+          std::bit_cast<std::uint64_t>(a[i].velocity[k]) != std::bit_cast<std::uint64_t>(b[i].velocity[k]) ||
+          std::bit_cast<std::uint64_t>(a[i].spin[k]) != std::bit_cast<std::uint64_t>(b[i].spin[k]))
+        return false;
+  return true;
+}
+
+TEST(Reproducibility, SameCaseTwiceIsBitwiseIdentical) {
+  for (unsigned threads : {1u, 2u}) {
+    Scene s = flowing_bed_scene();
+    s.threads = threads;
+    s.duration = 0.1;
+    s.sample_interval = 0.02;
+    Simulation first(s), second(s);
+    test::Recorder r1, r2;
+    Observer* o1[] = {&r1};
+    Observer* o2[] = {&r2};
+    EXPECT_EQ(first.run(o1).end, RunEnd::kDuration);
+    EXPECT_EQ(second.run(o2).end, RunEnd::kDuration);
+    EXPECT_TRUE(bitwise_equal(first.grain_states(), second.grain_states())) << threads << " threads";
+    ASSERT_EQ(r1.samples.size(), r2.samples.size());
+    for (std::size_t k = 0; k < r1.samples.size(); ++k) {
+      EXPECT_EQ(r1.samples[k].mean_velocity, r2.samples[k].mean_velocity);
+      EXPECT_EQ(r1.samples[k].energy.residual, r2.samples[k].energy.residual);
+    }
+  }
+}
+
+TEST(Reproducibility, RandomStartIsReproducibleFromTheSeed) {
+  Scene s;
+  s.length = 8;
+  s.width = 6;
+  s.grain_count = 100;
+  s.seed = 42;
+  const auto a = Simulation(s).grain_states();
+  const auto b = Simulation(s).grain_states();
+  EXPECT_TRUE(bitwise_equal(a, b));
+  s.seed = 43;
+  EXPECT_FALSE(bitwise_equal(a, Simulation(s).grain_states()));
+}
+
+// ---- Tangential history across neighbour-list rebuilds ------------------------------------
+
+// The neighbour list only decides which pairs are examined; pairs out of contact contribute
+// nothing, and the force loop visits the contacting pairs in the same order whatever the skin.
+// So a tiny skin (a rebuild every few dozen steps) must give bitwise the same run as a large
+// one, provided the springs of the lasting contacts are carried across each rebuild.
+TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
+  Scene small = flowing_bed_scene(), large = flowing_bed_scene();
+  small.neighbor_skin = 0.02;
+  large.neighbor_skin = 0.4;
+  Simulation a(small), b(large);
+  a.step(3000);
+  b.step(3000);
+  test::report("rebuilds_small_skin", static_cast<double>(a.neighbor_rebuilds()));
+  test::report("rebuilds_large_skin", static_cast<double>(b.neighbor_rebuilds()));
+  EXPECT_GT(a.neighbor_rebuilds(), 30u);
+  EXPECT_LT(b.neighbor_rebuilds(), a.neighbor_rebuilds());
+  EXPECT_TRUE(bitwise_equal(a.grain_states(), b.grain_states()));
+  EXPECT_EQ(a.energy().dissipated_sliding, b.energy().dissipated_sliding);
+}
+
+// ---- Energy audit of a dense flowing case -------------------------------------------------
+
+struct Audit {
+  double worst_relative = 0;  // max over samples of |residual| / gravity_work
+  double final_relative = 0;
+  EnergyAudit last;
+};
+
+Audit audit(double dt, double duration) {
+  Scene s = test::bed_scene(test::fcc_bed(6, 4, 3, 0.3, 11));
+  s.dt = dt;
+  s.duration = duration;
+  s.sample_interval = 0.1;
+  Simulation sim(s);
+  test::Recorder rec;
+  Observer* obs[] = {&rec};
+  EXPECT_EQ(sim.run(obs).end, RunEnd::kDuration);
+  Audit a;
+  for (const Sample& x : rec.samples)
+    if (x.energy.gravity_work > 0)
+      a.worst_relative = std::max(a.worst_relative, std::abs(x.energy.residual) / x.energy.gravity_work);
+  a.last = rec.samples.back().energy;
+  a.final_relative = std::abs(a.last.residual) / a.last.gravity_work;
+  return a;
+}
+
+TEST(EnergyAudit, ResidualOfDenseFlowIsSmallAndShrinksWithDt) {
+  const Audit coarse = audit(1e-4, 2.0), fine = audit(5e-5, 2.0);
+  const EnergyAudit& e = coarse.last;
+  test::report("gravity_work", e.gravity_work);
+  test::report("kinetic", e.kinetic_translational + e.kinetic_rotational);
+  test::report("dissipated", e.dissipated_normal_damping + e.dissipated_tangential_damping + e.dissipated_sliding);
+  test::report("residual_over_gravity_work_dt1e-4", coarse.worst_relative);
+  test::report("residual_over_gravity_work_dt5e-5", fine.worst_relative);
+  test::report("ratio", coarse.worst_relative / fine.worst_relative);
+  EXPECT_GT(e.dissipated_sliding, 0);
+  EXPECT_GT(e.dissipated_normal_damping, 0);
+  EXPECT_LT(coarse.worst_relative, 1e-2);
+  EXPECT_GT(coarse.worst_relative / fine.worst_relative, 1.8);
+}
+
+}  // namespace
+}  // namespace dem

@@ -1,0 +1,154 @@
+// Numerical safety: a run that blows up ends as kFailed, with a message naming the step, the
+// time, the grain and the cause; the observers saw every sample before the fault and on_finish.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "dem/simulation.hpp"
+#include "test_util.hpp"
+
+namespace dem {
+namespace {
+
+struct Failure {
+  test::Recorder recorder;
+  RunOutcome outcome;
+};
+
+Failure run_to_failure(const Scene& s) {
+  Failure f;
+  Simulation sim(s);
+  Observer* obs[] = {&f.recorder};
+  f.outcome = sim.run(obs);
+  return f;
+}
+
+void expect_message_has(const std::string& message, const std::string& part) {
+  EXPECT_NE(message.find(part), std::string::npos) << "'" << part << "' not in: " << message;
+}
+
+TEST(Safety, DeepOverlapAtStartFailsAtTheFirstStep) {
+  Scene s = test::empty_scene();
+  s.initial_grains = {test::grain(Vec3(5, 10, 10)), test::grain(Vec3(3, 10, 10)),
+                      test::grain(Vec3(5.5, 10, 10))};  // grains 0 and 2 overlap by half a diameter
+  s.duration = 0.01;
+  s.sample_interval = 1e-3;
+  const Failure f = run_to_failure(s);
+  EXPECT_EQ(f.outcome.end, RunEnd::kFailed);
+  std::cout << f.outcome.message << "\n";
+  expect_message_has(f.outcome.message, "step 1,");
+  expect_message_has(f.outcome.message, "t = 0.0001");
+  expect_message_has(f.outcome.message, "grain 0 and grain 2");
+  expect_message_has(f.outcome.message, "overlap");
+  EXPECT_EQ(f.recorder.starts, 1);
+  EXPECT_EQ(f.recorder.finishes, 1);
+  EXPECT_EQ(f.recorder.outcome.end, RunEnd::kFailed);
+  EXPECT_EQ(f.recorder.samples.size(), 1u);  // the start state's sample only
+}
+
+TEST(Safety, NonFiniteStartStateIsRefusedNamingTheGrain) {
+  Scene s = test::empty_scene();
+  for (int i = 0; i < 5; ++i) s.initial_grains.push_back(test::grain(Vec3(2 + 2 * i, 10, 10)));
+  s.initial_grains[3].velocity.y() = std::numeric_limits<double>::quiet_NaN();
+  try {
+    Simulation sim(s);
+    ADD_FAILURE() << "a NaN velocity was accepted";
+  } catch (const std::invalid_argument& e) {
+    std::cout << e.what() << "\n";
+    expect_message_has(e.what(), "grain 3 ");
+    expect_message_has(e.what(), "non-finite");
+  }
+  s.initial_grains[3].velocity.y() = 0;
+  s.initial_grains[1].position.y() = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(Simulation{s}, std::invalid_argument);
+}
+
+TEST(Safety, NonFiniteForceMidRunFails) {
+  // Two grains that do not repel (k_n = gamma_n = 0) and no overlap limit fly through each
+  // other and meet exactly centre on centre at step 8 (dt = 1/1024, speeds 64 D per time unit,
+  // all exact in binary): the normal r/|r| is 0/0, the force NaN. The run must fail at step 8,
+  // after the samples of the start and of steps 1 to 7 (one per step).
+  Scene s = test::empty_scene();
+  s.dt = 1.0 / 1024;
+  s.sample_interval = s.dt;
+  s.duration = 1;
+  s.max_overlap_fraction = 10;
+  s.grain_grain.k_n = 0;
+  s.grain_grain.gamma_n_coefficient = 0;
+  s.initial_grains = {test::grain(Vec3(9.5, 10, 10), Vec3(64, 0, 0)),
+                      test::grain(Vec3(10.5, 10, 10), Vec3(-64, 0, 0))};
+  const Failure f = run_to_failure(s);
+  EXPECT_EQ(f.outcome.end, RunEnd::kFailed);
+  std::cout << f.outcome.message << "\n";
+  expect_message_has(f.outcome.message, "step 8,");
+  expect_message_has(f.outcome.message, "non-finite");
+  expect_message_has(f.outcome.message, "grain 0 ");
+  EXPECT_EQ(f.recorder.samples.size(), 8u);
+  EXPECT_EQ(f.recorder.finishes, 1);
+  EXPECT_EQ(f.recorder.outcome.end, RunEnd::kFailed);
+}
+
+TEST(Safety, GrainThroughTheBaseFailsAfterTheSamplesBeforeIt) {
+  // dt = 0.01 is 1.4 t_c: far beyond what validation allows. A grain at z = 2.95 falling at
+  // 100 D per time unit moves 1 D per step: z = 1.95, 0.95, -0.05. It is through the base at
+  // step 3, before any force could stop it.
+  Scene s = test::empty_scene();
+  s.base = true;
+  s.dt = 0.01;
+  s.sample_interval = 0.01;
+  s.duration = 1;
+  s.initial_grains = {test::grain(Vec3(10, 10, 5)), test::grain(Vec3(5, 10, 2.95), Vec3(0, 0, -100))};
+  const Failure f = run_to_failure(s);
+  EXPECT_EQ(f.outcome.end, RunEnd::kFailed);
+  std::cout << f.outcome.message << "\n";
+  expect_message_has(f.outcome.message, "step 3,");
+  expect_message_has(f.outcome.message, "t = 0.03");
+  expect_message_has(f.outcome.message, "grain 1 ");
+  expect_message_has(f.outcome.message, "base");
+  // Samples of the start and of steps 1 and 2 were delivered, then on_finish.
+  ASSERT_EQ(f.recorder.samples.size(), 3u);
+  EXPECT_EQ(f.recorder.samples[2].step, 2u);
+  EXPECT_EQ(f.recorder.finishes, 1);
+  EXPECT_EQ(f.recorder.outcome.end, RunEnd::kFailed);
+}
+
+TEST(Safety, DeepWallOverlapNamesTheWall) {
+  Scene s = test::empty_scene();
+  s.base = true;
+  s.dt = 0.01;
+  s.sample_interval = 0.01;
+  // z = 2.55 at 50 D per time unit: 2.05, 1.55, 1.05, 0.55, 0.05 -> overlap 0.45 D at step 5.
+  s.initial_grains = {test::grain(Vec3(5, 10, 2.55), Vec3(0, 0, -50))};
+  const Failure f = run_to_failure(s);
+  EXPECT_EQ(f.outcome.end, RunEnd::kFailed);
+  std::cout << f.outcome.message << "\n";
+  expect_message_has(f.outcome.message, "step 5,");
+  expect_message_has(f.outcome.message, "grain 0 with the base");
+  EXPECT_EQ(f.recorder.samples.size(), 5u);
+}
+
+TEST(Safety, StepThrowsSimulationError) {
+  Scene s = test::empty_scene();
+  s.initial_grains = {test::grain(Vec3(5, 10, 10)), test::grain(Vec3(5.2, 10, 10))};
+  Simulation sim(s);
+  EXPECT_THROW(sim.step(1), SimulationError);
+}
+
+TEST(Safety, CancellationEndsTheRun) {
+  Scene s = test::empty_scene();
+  s.initial_grains = {test::grain(Vec3(5, 10, 10))};
+  s.duration = 10;
+  Simulation sim(s);
+  std::stop_source stop;
+  stop.request_stop();
+  test::Recorder r;
+  Observer* obs[] = {&r};
+  const RunOutcome o = sim.run(obs, stop.get_token());
+  EXPECT_EQ(o.end, RunEnd::kCancelled);
+  EXPECT_EQ(r.finishes, 1);
+}
+
+}  // namespace
+}  // namespace dem
