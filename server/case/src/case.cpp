@@ -6,6 +6,8 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -21,15 +23,20 @@ CaseError::CaseError(std::string field, const std::string& message)
     : std::runtime_error(field.empty() ? message : field + ": " + message),
       field_(std::move(field)) {}
 
-std::string format_number(double x) {
+std::string format_number(double x, int significant) {
+  if (significant > 0 && std::isfinite(x)) {
+    char rounded[64];
+    std::snprintf(rounded, sizeof rounded, "%.*g", significant, x);
+    x = std::strtod(rounded, nullptr);
+  }
   // Fixed notation for the magnitudes of case files (0.0001, 200000), scientific beyond, each
   // the shortest that reads back as x.
   const double a = std::abs(x);
   const bool fixed = std::isfinite(x) && (a == 0 || (a >= 1e-4 && a < 1e15));
   char buffer[400];
-  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, x,
-                                       fixed ? std::chars_format::fixed
-                                             : std::chars_format::scientific);
+  const auto [end, ec] =
+      std::to_chars(buffer, buffer + sizeof buffer, x,
+                    fixed ? std::chars_format::fixed : std::chars_format::scientific);
   if (ec != std::errc()) return std::to_string(x);
   std::string s(buffer, end);
   // 1e-05 -> 1e-5
@@ -44,19 +51,25 @@ std::string format_number(double x) {
 
 namespace {
 
-// protobuf's JSON parser names the place of an error in its message, in forms that changed
-// across versions ("run.dtt: Cannot find field.", "Cannot find field: dtt in message
-// dem.v1.Run", "Invalid value for field: run.dt"); the first dotted word followed by ':' is the
-// best guess of the field, and the whole message is kept.
-std::string field_of_json_error(const std::string& message) {
-  const auto colon = message.find(':');
-  if (colon == std::string::npos || colon == 0) return {};
-  const std::string head = message.substr(0, colon);
-  for (char ch : head)
-    if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '.' || ch == '[' ||
-          ch == ']'))
-      return {};
-  return head;
+// protobuf's JSON parser (3.21) names the place of an error as "(run) dtt: Cannot find field."
+// or "(scene.length): invalid value ..."; the field is made of both parts. Other forms keep the
+// whole message and no field.
+std::pair<std::string, std::string> split_json_error(const std::string& message) {
+  if (message.empty() || message.front() != '(') return {"", message};
+  const auto close = message.find(')');
+  if (close == std::string::npos) return {"", message};
+  std::string field = message.substr(1, close - 1);
+  std::string rest = message.substr(close + 1);
+  if (rest.rfind(": ", 0) == 0) return {field, rest.substr(2)};
+  if (rest.rfind(" ", 0) == 0) {
+    const auto colon = rest.find(": ");
+    if (colon != std::string::npos) {
+      const std::string key = rest.substr(1, colon - 1);
+      if (key.find(' ') == std::string::npos)
+        return {field.empty() ? key : field + "." + key, rest.substr(colon + 2)};
+    }
+  }
+  return {field, rest};
 }
 
 std::string read_whole_file(const std::filesystem::path& path, const std::string& what) {
@@ -90,13 +103,8 @@ dem::v1::Case parse_case_json(std::string_view text, std::string_view source) {
   const auto status = google::protobuf::util::JsonStringToMessage(
       google::protobuf::StringPiece(text.data(), text.size()), &c, options);
   if (!status.ok()) {
-    const std::string message(status.message().data(), status.message().size());
-    std::string field = field_of_json_error(message);
-    std::string cause = message;
-    if (!field.empty()) {
-      cause = message.substr(field.size() + 1);
-      while (!cause.empty() && cause.front() == ' ') cause.erase(0, 1);
-    }
+    const auto [field, cause] =
+        split_json_error(std::string(status.message().data(), status.message().size()));
     throw CaseError(field, cause + " (" + std::string(source) + ")");
   }
   return c;
@@ -109,15 +117,15 @@ std::string case_to_json(const dem::v1::Case& c) {
   const auto status = google::protobuf::util::MessageToJsonString(c, &out, options);
   // Only a malformed message (invalid UTF-8 in a string) can fail; say so rather than return "".
   if (!status.ok())
-    throw CaseError("", "cannot write the case as JSON: " + std::string(status.message().data(),
-                                                                         status.message().size()));
+    throw CaseError("", "cannot write the case as JSON: " +
+                            std::string(status.message().data(), status.message().size()));
   return out;
 }
 
 dem::v1::Case load_case_file(const std::filesystem::path& path) {
   const std::string text = read_whole_file(path, "case file");
   dem::v1::Case c = path.extension() == ".json" ? parse_case_json(text, path.string())
-                                                 : parse_case_toml(text, path.string());
+                                                : parse_case_toml(text, path.string());
   if (!c.initial().has_positions()) return c;
 
   if (c.initial().grains_size() > 0)
@@ -132,7 +140,8 @@ dem::v1::Case load_case_file(const std::filesystem::path& path) {
   std::ifstream in(positions);
   if (!in)
     throw CaseFileMissing("cannot read positions file '" + positions.string() +
-                          "' (initial.positions of " + path.string() + "): " + std::strerror(errno));
+                          "' (initial.positions of " + path.string() +
+                          "): " + std::strerror(errno));
   std::vector<GrainInit> grains;
   try {
     grains = read_grain_states(in);

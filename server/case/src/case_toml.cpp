@@ -3,13 +3,13 @@
 // can list the known ones.
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/message.h>
+#include <toml++/toml.h>
 
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <sstream>
 #include <string>
-#include <toml++/toml.h>
 
 #include "case_internal.hpp"
 #include "dem/service/case.hpp"
@@ -32,16 +32,26 @@ std::string where(const toml::source_region& r) {
 
 std::string type_name(const toml::node& v) {
   switch (v.type()) {
-    case toml::node_type::table: return "table";
-    case toml::node_type::array: return "array";
-    case toml::node_type::string: return "string";
-    case toml::node_type::integer: return "integer";
-    case toml::node_type::floating_point: return "float";
-    case toml::node_type::boolean: return "boolean";
-    case toml::node_type::date: return "date";
-    case toml::node_type::time: return "time";
-    case toml::node_type::date_time: return "date-time";
-    default: return "nothing";
+    case toml::node_type::table:
+      return "table";
+    case toml::node_type::array:
+      return "array";
+    case toml::node_type::string:
+      return "string";
+    case toml::node_type::integer:
+      return "integer";
+    case toml::node_type::floating_point:
+      return "float";
+    case toml::node_type::boolean:
+      return "boolean";
+    case toml::node_type::date:
+      return "date";
+    case toml::node_type::time:
+      return "time";
+    case toml::node_type::date_time:
+      return "date-time";
+    default:
+      return "nothing";
   }
 }
 
@@ -62,13 +72,20 @@ std::string found(const toml::node& v) {
 std::string expected(const FieldDescriptor* f) {
   switch (f->cpp_type()) {
     case FieldDescriptor::CPPTYPE_DOUBLE:
-    case FieldDescriptor::CPPTYPE_FLOAT: return "a number";
-    case FieldDescriptor::CPPTYPE_INT32: return "an integer (int32)";
-    case FieldDescriptor::CPPTYPE_INT64: return "an integer (int64)";
-    case FieldDescriptor::CPPTYPE_UINT32: return "a non-negative integer (uint32)";
-    case FieldDescriptor::CPPTYPE_UINT64: return "a non-negative integer (uint64)";
-    case FieldDescriptor::CPPTYPE_BOOL: return "true or false";
-    case FieldDescriptor::CPPTYPE_STRING: return "a string";
+    case FieldDescriptor::CPPTYPE_FLOAT:
+      return "a number";
+    case FieldDescriptor::CPPTYPE_INT32:
+      return "an integer (int32)";
+    case FieldDescriptor::CPPTYPE_INT64:
+      return "an integer (int64)";
+    case FieldDescriptor::CPPTYPE_UINT32:
+      return "a non-negative integer (uint32)";
+    case FieldDescriptor::CPPTYPE_UINT64:
+      return "a non-negative integer (uint64)";
+    case FieldDescriptor::CPPTYPE_BOOL:
+      return "true or false";
+    case FieldDescriptor::CPPTYPE_STRING:
+      return "a string";
     case FieldDescriptor::CPPTYPE_ENUM: {
       std::string names;
       const auto* e = f->enum_type();
@@ -76,19 +93,20 @@ std::string expected(const FieldDescriptor* f) {
         names += (i ? ", \"" : "\"") + e->value(i)->name() + "\"";
       return "one of " + names;
     }
-    case FieldDescriptor::CPPTYPE_MESSAGE: return "a table";
+    case FieldDescriptor::CPPTYPE_MESSAGE:
+      return "a table";
   }
   return "?";
 }
 
-[[noreturn]] void wrong_type(const std::string& path, const FieldDescriptor* f,
-                             const toml::node& v, const std::string& why = {}) {
+[[noreturn]] void wrong_type(const std::string& path, const FieldDescriptor* f, const toml::node& v,
+                             const std::string& why = {}) {
   std::string what = expected(f);
   if (f->is_repeated())
     what = f->cpp_type() == FieldDescriptor::CPPTYPE_MESSAGE ? "an array of tables"
                                                              : "an array, each item " + what;
-  throw CaseError(path, "expected " + what + ", found " + found(v) + why + " (" +
-                            where(v.source()) + ")");
+  throw CaseError(
+      path, "expected " + what + ", found " + found(v) + why + " (" + where(v.source()) + ")");
 }
 
 // A few edits away from a known key: most unknown keys are typos.
@@ -120,10 +138,10 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
       suggestion = name;
     }
   }
-  throw CaseError(path, "unknown key" +
-                            (suggestion.empty() ? std::string() : " (did you mean " + suggestion + "?)") +
-                            "; known keys of " + table_label + ": " + known + " (" + where(at) +
-                            ")");
+  throw CaseError(path,
+                  "unknown key" +
+                      (suggestion.empty() ? std::string() : " (did you mean " + suggestion + "?)") +
+                      "; known keys of " + table_label + ": " + known + " (" + where(at) + ")");
 }
 
 void set_scalar(Message& m, const FieldDescriptor* f, const toml::node& v,
@@ -134,9 +152,12 @@ void set_scalar(Message& m, const FieldDescriptor* f, const toml::node& v,
     case FieldDescriptor::CPPTYPE_DOUBLE:
     case FieldDescriptor::CPPTYPE_FLOAT: {
       double x;
-      if (auto i = v.as_integer()) x = static_cast<double>(i->get());
-      else if (auto d = v.as_floating_point()) x = d->get();
-      else wrong_type(path, f, v);
+      if (auto i = v.as_integer())
+        x = static_cast<double>(i->get());
+      else if (auto d = v.as_floating_point())
+        x = d->get();
+      else
+        wrong_type(path, f, v);
       if (f->cpp_type() == FieldDescriptor::CPPTYPE_DOUBLE)
         rep ? r->AddDouble(&m, f, x) : r->SetDouble(&m, f, x);
       else
@@ -154,8 +175,8 @@ void set_scalar(Message& m, const FieldDescriptor* f, const toml::node& v,
       }
       const std::int64_t x = i->get();
       const auto type = f->cpp_type();
-      const bool is_unsigned = type == FieldDescriptor::CPPTYPE_UINT32 ||
-                               type == FieldDescriptor::CPPTYPE_UINT64;
+      const bool is_unsigned =
+          type == FieldDescriptor::CPPTYPE_UINT32 || type == FieldDescriptor::CPPTYPE_UINT64;
       if (is_unsigned && x < 0)
         throw CaseError(path, std::to_string(x) + " is negative; expected " + expected(f) + " (" +
                                   where(v.source()) + ")");
@@ -174,7 +195,9 @@ void set_scalar(Message& m, const FieldDescriptor* f, const toml::node& v,
           rep ? r->AddInt32(&m, f, static_cast<std::int32_t>(x))
               : r->SetInt32(&m, f, static_cast<std::int32_t>(x));
           break;
-        case FieldDescriptor::CPPTYPE_INT64: rep ? r->AddInt64(&m, f, x) : r->SetInt64(&m, f, x); break;
+        case FieldDescriptor::CPPTYPE_INT64:
+          rep ? r->AddInt64(&m, f, x) : r->SetInt64(&m, f, x);
+          break;
         case FieldDescriptor::CPPTYPE_UINT32:
           rep ? r->AddUInt32(&m, f, static_cast<std::uint32_t>(x))
               : r->SetUInt32(&m, f, static_cast<std::uint32_t>(x));
@@ -204,7 +227,8 @@ void set_scalar(Message& m, const FieldDescriptor* f, const toml::node& v,
       rep ? r->AddEnum(&m, f, e) : r->SetEnum(&m, f, e);
       return;
     }
-    case FieldDescriptor::CPPTYPE_MESSAGE: break;
+    case FieldDescriptor::CPPTYPE_MESSAGE:
+      break;
   }
   wrong_type(path, f, v);
 }

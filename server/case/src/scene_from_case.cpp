@@ -38,9 +38,10 @@ struct Bound {
 
 std::string range_text(std::string_view name, std::optional<Bound> lo, std::optional<Bound> hi) {
   std::string s;
-  if (lo) s += format_number(lo->value) + (lo->inclusive ? " <= " : " < ");
+  // Bounds may be derived (W - r + slack): 9 digits hide the rounding, not the value.
+  if (lo) s += format_number(lo->value, 9) + (lo->inclusive ? " <= " : " < ");
   s += name;
-  if (hi) s += (hi->inclusive ? " <= " : " < ") + format_number(hi->value);
+  if (hi) s += (hi->inclusive ? " <= " : " < ") + format_number(hi->value, 9);
   return s;
 }
 
@@ -82,7 +83,7 @@ MaterialPair material_from_case(const dem::v1::Material& m, const std::string& p
   if (m.has_k_t()) explicit_keys.push_back("k_t");
   if (m.has_gamma_t()) explicit_keys.push_back("gamma_t");
   if (!restitution_keys.empty() && !explicit_keys.empty())
-    throw CaseError(path, key(restitution_keys.front()) + " and " + key(explicit_keys.front()) +
+    throw CaseError(path, std::string(restitution_keys.front()) + " and " + explicit_keys.front() +
                               " belong to different forms; give either the restitution form "
                               "(e_n, e_t, mu, k_n) or the explicit form (k_n, gamma_n, k_t, "
                               "gamma_t, mu)");
@@ -162,7 +163,8 @@ void check_grain_overlaps(const dem::v1::Initial& initial, const std::vector<Gra
       for (std::int64_t jy = iy - 1; jy <= iy + 1; ++jy)
         for (int b = 0; b < count_x; ++b) {
           const Key k{jz, jy, xs[b]};
-          auto lo = std::lower_bound(cells.begin(), cells.end(), std::pair<Key, std::uint32_t>{k, 0});
+          auto lo =
+              std::lower_bound(cells.begin(), cells.end(), std::pair<Key, std::uint32_t>{k, 0});
           for (; lo != cells.end() && lo->first == k; ++lo) {
             const std::uint32_t j = lo->second;
             if (j <= i) continue;
@@ -173,7 +175,7 @@ void check_grain_overlaps(const dem::v1::Initial& initial, const std::vector<Gra
             if (overlap > kInitialOverlapTolerance * mean_d)
               throw CaseError(grain_field(static_cast<int>(i)),
                               "overlaps initial.grains[" + std::to_string(j) + "] by " +
-                                  format_number(overlap) + " D; at most " +
+                                  format_number(overlap, 6) + " D; at most " +
                                   format_number(kInitialOverlapTolerance) +
                                   " of their mean diameter is accepted" +
                                   provenance(initial, static_cast<int>(i)));
@@ -196,7 +198,8 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   s.width = value_or(sc.has_width(), sc.width(), 34.0);
   check("scene.width", "width", s.width, Bound{1.5, true}, {}, "D");
   if (!sc.has_inclination_deg())
-    throw CaseError("scene.inclination_deg", "required; allowed 0 <= inclination_deg < 90 (degrees)");
+    throw CaseError("scene.inclination_deg",
+                    "required; allowed 0 <= inclination_deg < 90 (degrees)");
   check("scene.inclination_deg", "inclination_deg", sc.inclination_deg(), Bound{0, true},
         Bound{90, false}, "degrees");
   s.inclination = sc.inclination_deg() * std::numbers::pi / 180;
@@ -214,9 +217,9 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
     throw CaseError("run.duration", format_number(s.duration) + " exceeds this server's limit of " +
                                         format_number(limits.max_duration) + " (max_duration)");
   if (s.duration / s.dt > kMaxSteps)
-    throw CaseError("run.duration", format_number(s.duration) + " / run.dt = " +
-                                        format_number(s.duration / s.dt) + " steps; at most " +
-                                        format_number(kMaxSteps));
+    throw CaseError("run.duration", format_number(s.duration) +
+                                        " / run.dt = " + format_number(s.duration / s.dt) +
+                                        " steps; at most " + format_number(kMaxSteps));
   s.sample_interval = value_or(run.has_sample_interval(), run.sample_interval(), 0.1);
   check("run.sample_interval", "sample_interval", s.sample_interval, Bound{0, false},
         Bound{s.duration, true}, "run.duration = " + format_number(s.duration));
@@ -231,17 +234,16 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
         "D");
 
   // Materials.
-  s.grain_grain = material_from_case(c.materials().grain_grain(), "materials.grain_grain",
-                                     kStudyGrainGrain);
+  s.grain_grain =
+      material_from_case(c.materials().grain_grain(), "materials.grain_grain", kStudyGrainGrain);
   s.grain_wall =
       material_from_case(c.materials().grain_wall(), "materials.grain_wall", kStudyGrainWall);
 
   // Grains.
   s.initial_packing_fraction =
       value_or(initial.has_packing_fraction(), initial.packing_fraction(), 0.3);
-  check("initial.packing_fraction", "packing_fraction", s.initial_packing_fraction,
-        Bound{0, false}, Bound{0.5, true},
-        "random sequential addition jams near 0.38; a thin layer reaches less");
+  check("initial.packing_fraction", "packing_fraction", s.initial_packing_fraction, Bound{0, false},
+        Bound{0.5, true}, "random sequential addition jams near 0.38; a thin layer reaches less");
 
   const int given = initial.grains_size();
   if (initial.has_positions() && given == 0)
@@ -274,9 +276,9 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
                           format_number(v[k]) + " is not a finite number" + provenance(initial, i));
       const double d = g.has_diameter() ? g.diameter() : 1.0;
       if (!(std::isfinite(d) && d > 0))
-        throw CaseError(grain_field(i) + ".diameter", format_number(d) +
-                                                          " is out of range; allowed diameter > 0 (D)" +
-                                                          provenance(initial, i));
+        throw CaseError(grain_field(i) + ".diameter",
+                        format_number(d) + " is out of range; allowed diameter > 0 (D)" +
+                            provenance(initial, i));
       // Strictly a radius from the walls would refuse the end state of a run, whose grains
       // touch the base with a small overlap; the tolerance is that of grain contacts.
       const double r = d / 2, slack = kInitialOverlapTolerance * d;
@@ -284,10 +286,10 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
                               format_number(kInitialOverlapTolerance) + " of the diameter " +
                               format_number(d) + provenance(initial, i);
       if (!(g.y() >= r - slack && g.y() <= s.width - r + slack))
-        throw CaseError(grain_field(i) + ".y",
-                        format_number(g.y()) + " is out of range; allowed " +
-                            range_text("y", Bound{r - slack, true}, Bound{s.width - r + slack, true}) +
-                            " (" + why + ")");
+        throw CaseError(grain_field(i) + ".y", format_number(g.y()) + " is out of range; allowed " +
+                                                   range_text("y", Bound{r - slack, true},
+                                                              Bound{s.width - r + slack, true}) +
+                                                   " (" + why + ")");
       if (!(g.z() >= r - slack))
         throw CaseError(grain_field(i) + ".z", format_number(g.z()) + " is out of range; allowed " +
                                                    range_text("z", Bound{r - slack, true}, {}) +
@@ -319,13 +321,11 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
     // Polydisperse grains have mean volume (pi/6)(1 + p^2) for diameters uniform in
     // [1 - p, 1 + p]: the count keeps the holdup's mass, not its monodisperse count.
     const double p = s.polydispersity;
-    const double expected =
-        6 * sc.holdup() * s.length * s.width / (std::numbers::pi * (1 + p * p));
+    const double expected = 6 * sc.holdup() * s.length * s.width / (std::numbers::pi * (1 + p * p));
     if (!(expected <= kMaxGrains))
-      throw CaseError("scene.holdup", format_number(sc.holdup()) + " means " +
-                                          format_number(std::round(expected)) +
-                                          " grains; the engine holds at most " +
-                                          format_number(kMaxGrains));
+      throw CaseError("scene.holdup",
+                      format_number(sc.holdup()) + " means " + format_number(std::round(expected)) +
+                          " grains; the engine holds at most " + format_number(kMaxGrains));
     s.grain_count = p == 0 ? grains_for_holdup(sc.holdup(), s.length, s.width)
                            : static_cast<std::size_t>(std::llround(expected));
     if (s.grain_count == 0)
@@ -348,7 +348,7 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
                         format_number(s.neighbor_skin) +
                         "; the periodic images need length >= 2 (largest diameter + "
                         "neighbor_skin) = " +
-                        format_number(shortest));
+                        format_number(shortest, 9));
   if (given > 0) check_grain_overlaps(initial, s.initial_grains, s.length, d_max);
 
   // dt against the fastest contact. Beyond the stability limit (about 0.64 t_c) a run with
@@ -360,9 +360,9 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
     throw CaseError("run.dt", format_number(s.dt) +
                                   " is too large for the shortest collision time of the scene, "
                                   "t_c = " +
-                                  format_number(t_c) + ": the limit is " +
-                                  format_number(kMaxDtOverCollisionTime) + " t_c = " +
-                                  format_number(dt_max) +
+                                  format_number(t_c, 6) + ": the limit is " +
+                                  format_number(kMaxDtOverCollisionTime) +
+                                  " t_c = " + format_number(dt_max, 6) +
                                   " (accuracy degrades long before the stability limit, about "
                                   "0.64 t_c); set run.allow_large_dt = true to run anyway");
   return s;
