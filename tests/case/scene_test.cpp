@@ -73,11 +73,14 @@ TEST(Scene, OutOfRangeNamesFieldAndRange) {
                     "run.threads", {"1 <= threads <= 256"});
   expect_case_error([] { scene_of(std::string(kMinimalToml) + "[run]\nthreads = 257\n"); },
                     "run.threads", {"1 <= threads <= 256"});
+  expect_case_error(
+      [] { scene_of(std::string(kMinimalToml) + "[initial]\npacking_fraction = 0.4\n"); },
+      "initial.packing_fraction", {"0 < packing_fraction <= 0.35"});
   expect_case_error([] { scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin = 1.5\n"); },
                     "run.neighbor_skin", {"0 < neighbor_skin <= 1"});
   expect_case_error(
       [] { scene_of(std::string(kMinimalToml) + "[initial]\npacking_fraction = 0.6\n"); },
-      "initial.packing_fraction", {"0 < packing_fraction <= 0.5"});
+      "initial.packing_fraction", {"0 < packing_fraction <= 0.35"});
 }
 
 TEST(Scene, LengthMustHoldThePeriodicImages) {

@@ -30,6 +30,7 @@ constexpr double kMaxSteps = 1e15;
 constexpr double kMaxGrains = static_cast<double>(std::numeric_limits<std::uint32_t>::max());
 // Cell indices of the overlap check are clamped here: absurd heights share a cell, not overflow.
 constexpr double kMaxCell = 1e12;
+constexpr double kMaxPackingFraction = 0.35;
 
 struct Bound {
   double value;
@@ -242,8 +243,12 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   // Grains.
   s.initial_packing_fraction =
       value_or(initial.has_packing_fraction(), initial.packing_fraction(), 0.3);
+  // The engine's random sequential addition stalls near 0.37 in its layer (measured for the
+  // quick case and the study's H~ = 8 case: 0.36 takes seconds, 0.37 fails), below the
+  // 0.38 of bulk RSA; 0.35 leaves a margin.
   check("initial.packing_fraction", "packing_fraction", s.initial_packing_fraction, Bound{0, false},
-        Bound{0.5, true}, "random sequential addition jams near 0.38; a thin layer reaches less");
+        Bound{kMaxPackingFraction, true},
+        "random sequential addition cannot fill the layer much denser");
 
   const int given = initial.grains_size();
   if (initial.has_positions() && given == 0)
