@@ -37,6 +37,16 @@ struct Simulation::Impl {
   bool monodisperse = true;
   PairCoefficients grain_grain, grain_wall;
 
+  // Per grain, from the last force evaluation: the dissipative part of the normal contact
+  // forces (damping, clip) and the tangential contact forces. Their work in the kicks is
+  // measured for the energy audit (see step()).
+  std::vector<double> dnx, dny, dnz, ftx, fty, ftz;
+  double spring_energy = 0;  // (1/2) k_t |xi|^2 over all contacts, at the last evaluation
+  // All the tangential losses, measured; dissipated.tangential_damping sums the contacts'
+  // estimates of the damping part, and sliding is the rest.
+  double tangential_losses = 0;
+  void add_tangential_loss(double loss) { tangential_losses += loss; }
+
   // Energy audit accumulators, mgD.
   double gravity_work = 0;
   double elastic = 0;
@@ -86,6 +96,8 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
 
   impl_ = std::make_unique<Impl>(scene_);
   impl_->wall_springs.assign(n * kWallCount, Vec3::Zero());
+  for (auto* v : {&impl_->dnx, &impl_->dny, &impl_->dnz, &impl_->ftx, &impl_->fty, &impl_->ftz})
+    v->assign(n, 0.0);
   impl_->monodisperse =
       std::all_of(g.mass.begin(), g.mass.end(), [&](double m) { return m == g.mass.front(); });
   const double m0 = n ? g.mass.front() : 1.0;
@@ -147,8 +159,10 @@ void Simulation::compute_forces_impl(bool advance) {
     g.fy[i] = g.mass[i] * gravity.y();
     g.fz[i] = g.mass[i] * gravity.z();
     g.tx[i] = g.ty[i] = g.tz[i] = 0;
+    m.dnx[i] = m.dny[i] = m.dnz[i] = 0;
+    m.ftx[i] = m.fty[i] = m.ftz[i] = 0;
   }
-  double elastic = 0;
+  double elastic = 0, springs = 0;
   ContactDissipation lost;
   std::size_t contacts = 0;
   double deepest = 0;
@@ -166,7 +180,9 @@ void Simulation::compute_forces_impl(bool advance) {
       const double reach = g.radius[i] + g.radius[j];
       const double dist2 = r.squaredNorm();
       if (dist2 >= reach * reach) {
-        m.pair_springs[k].setZero();  // the contact opened: its history is dropped
+        // The contact opened: its history is dropped (and the energy left in its spring with
+        // it, which the audit counts as lost).
+        m.pair_springs[k].setZero();
         continue;
       }
       const double dist = std::sqrt(dist2);
@@ -187,7 +203,7 @@ void Simulation::compute_forces_impl(bool advance) {
                                                         normal, overlap, v_rel, m.pair_springs[k], dt);
       ++contacts;
       elastic += f.elastic_energy;
-      lost.normal_damping += f.dissipated.normal_damping;
+      springs += f.spring_energy;
       lost.tangential_damping += f.dissipated.tangential_damping;
       lost.sliding += f.dissipated.sliding;
       g.fx[i] += f.force.x();
@@ -196,6 +212,13 @@ void Simulation::compute_forces_impl(bool advance) {
       g.fx[j] -= f.force.x();
       g.fy[j] -= f.force.y();
       g.fz[j] -= f.force.z();
+      const Vec3 dn = f.normal_dissipative * normal;
+      m.dnx[i] += dn.x();
+      m.dny[i] += dn.y();
+      m.dnz[i] += dn.z();
+      m.dnx[j] -= dn.x();
+      m.dny[j] -= dn.y();
+      m.dnz[j] -= dn.z();
       if (c.mu > 0) {
         const Vec3 arm_x_force = normal.cross(f.tangential);  // torque = -R n x F_t on both
         g.tx[i] -= g.radius[i] * arm_x_force.x();
@@ -204,6 +227,12 @@ void Simulation::compute_forces_impl(bool advance) {
         g.tx[j] -= g.radius[j] * arm_x_force.x();
         g.ty[j] -= g.radius[j] * arm_x_force.y();
         g.tz[j] -= g.radius[j] * arm_x_force.z();
+        m.ftx[i] += f.tangential.x();
+        m.fty[i] += f.tangential.y();
+        m.ftz[i] += f.tangential.z();
+        m.ftx[j] -= f.tangential.x();
+        m.fty[j] -= f.tangential.y();
+        m.ftz[j] -= f.tangential.z();
       }
     }
   }
@@ -237,25 +266,33 @@ void Simulation::compute_forces_impl(bool advance) {
                                                          normal, overlap, v_rel, spring, dt);
         ++contacts;
         elastic += f.elastic_energy;
-        lost.normal_damping += f.dissipated.normal_damping;
+        springs += f.spring_energy;
         lost.tangential_damping += f.dissipated.tangential_damping;
         lost.sliding += f.dissipated.sliding;
         g.fx[i] += f.force.x();
         g.fy[i] += f.force.y();
         g.fz[i] += f.force.z();
+        m.dnx[i] += f.normal_dissipative * normal.x();
+        m.dny[i] += f.normal_dissipative * normal.y();
+        m.dnz[i] += f.normal_dissipative * normal.z();
         if (c.mu > 0) {
           const Vec3 torque = contact_torque(radius, normal, f.tangential);
           g.tx[i] += torque.x();
           g.ty[i] += torque.y();
           g.tz[i] += torque.z();
+          m.ftx[i] += f.tangential.x();
+          m.fty[i] += f.tangential.y();
+          m.ftz[i] += f.tangential.z();
         }
       }
     }
   }
   m.elastic = elastic;
-  m.dissipated.normal_damping += lost.normal_damping;
   m.dissipated.tangential_damping += lost.tangential_damping;
-  m.dissipated.sliding += lost.sliding;
+  // The springs' energy changed without work (resets, opened contacts) or with the work the
+  // tangential forces do in the kicks: either way, what they do not keep is lost.
+  m.add_tangential_loss(m.spring_energy - springs);
+  m.spring_energy = springs;
   m.contacts = contacts;
   m.deepest_overlap = deepest;
   m.deepest_i = deepest_i;
@@ -279,17 +316,43 @@ void Simulation::step(std::uint64_t count) {
   const double dt = scene_.dt, half = 0.5 * dt;
   const double length = scene_.length, width = scene_.width;
   const Vec3 gravity = scene_.gravity_vector();
-  for (std::uint64_t s = 0; s < count; ++s) {
-    // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
-    Vec3 momentum = Vec3::Zero();
-    bool escaped = false;
+  // A half kick with the forces of the last evaluation. The work a force does on the grains in
+  // it, F . (v_before + v_after) / 2 * dt / 2, is exactly the kinetic energy it changes. The
+  // audit takes the losses from these works: the normal damping is the work of the dissipative
+  // part of the normal forces; the tangential losses are the work of the whole tangential
+  // forces minus what the springs keep (so the tangential spring's own integration error goes
+  // with them). What is left in the residual is velocity-Verlet's error on the normal springs,
+  // which is bounded and O(dt^2).
+  // Returns a sum of the new velocities and spins: non-finite if any of them is.
+  auto kick = [&] {
+    double normal_work = 0, tangential_work = 0, check = 0;
     for (std::size_t i = 0; i < n; ++i) {
+      const double vx = g.vx[i], vy = g.vy[i], vz = g.vz[i];
+      const double wx = g.wx[i], wy = g.wy[i], wz = g.wz[i];
       g.vx[i] += half * g.fx[i] * g.inv_mass[i];
       g.vy[i] += half * g.fy[i] * g.inv_mass[i];
       g.vz[i] += half * g.fz[i] * g.inv_mass[i];
       g.wx[i] += half * g.tx[i] * g.inv_inertia[i];
       g.wy[i] += half * g.ty[i] * g.inv_inertia[i];
       g.wz[i] += half * g.tz[i] * g.inv_inertia[i];
+      const double ux = vx + g.vx[i], uy = vy + g.vy[i], uz = vz + g.vz[i];
+      normal_work += m.dnx[i] * ux + m.dny[i] * uy + m.dnz[i] * uz;
+      // Torques come from the tangential forces only (normal forces pass through the centres).
+      tangential_work += m.ftx[i] * ux + m.fty[i] * uy + m.ftz[i] * uz + g.tx[i] * (wx + g.wx[i]) +
+                         g.ty[i] * (wy + g.wy[i]) + g.tz[i] * (wz + g.wz[i]);
+      check += (g.vx[i] + g.vy[i] + g.vz[i]) + (g.wx[i] + g.wy[i] + g.wz[i]);
+    }
+    m.dissipated.normal_damping -= 0.25 * dt * normal_work;
+    m.add_tangential_loss(-0.25 * dt * tangential_work);
+    return check;
+  };
+
+  for (std::uint64_t s = 0; s < count; ++s) {
+    // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
+    kick();
+    Vec3 momentum = Vec3::Zero();
+    bool escaped = false;
+    for (std::size_t i = 0; i < n; ++i) {
       g.x[i] += dt * g.vx[i];
       g.y[i] += dt * g.vy[i];
       g.z[i] += dt * g.vz[i];
@@ -313,17 +376,8 @@ void Simulation::step(std::uint64_t count) {
     compute_forces(/*advance=*/true);
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
 
-    double check = 0;  // non-finite forces show up here, in the step that produced them
-    for (std::size_t i = 0; i < n; ++i) {
-      g.vx[i] += half * g.fx[i] * g.inv_mass[i];
-      g.vy[i] += half * g.fy[i] * g.inv_mass[i];
-      g.vz[i] += half * g.fz[i] * g.inv_mass[i];
-      g.wx[i] += half * g.tx[i] * g.inv_inertia[i];
-      g.wy[i] += half * g.ty[i] * g.inv_inertia[i];
-      g.wz[i] += half * g.tz[i] * g.inv_inertia[i];
-      check += (g.vx[i] + g.vy[i] + g.vz[i]) + (g.wx[i] + g.wy[i] + g.wz[i]);
-    }
-    if (!std::isfinite(check)) report_escape();
+    // Non-finite forces show up here, in the step that produced them.
+    if (!std::isfinite(kick())) report_escape();
   }
 }
 
@@ -376,7 +430,7 @@ EnergyAudit Simulation::energy() const {
   e.gravity_work = m.gravity_work;
   e.dissipated_normal_damping = m.dissipated.normal_damping;
   e.dissipated_tangential_damping = m.dissipated.tangential_damping;
-  e.dissipated_sliding = m.dissipated.sliding;
+  e.dissipated_sliding = m.tangential_losses - m.dissipated.tangential_damping;
   const double mechanical = e.kinetic_translational + e.kinetic_rotational + e.elastic;
   e.residual = e.gravity_work - (mechanical - m.initial_mechanical) -
                (e.dissipated_normal_damping + e.dissipated_tangential_damping + e.dissipated_sliding);

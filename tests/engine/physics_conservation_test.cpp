@@ -73,19 +73,71 @@ Drift run_gas(double dt, double duration) {
   return d;
 }
 
+// 20 isolated binary collisions of elastic, frictionless grains (no gravity, no walls):
+// impact parameters 0 to 0.9 D, relative speeds 0.5 to 2.4 sqrt(gD), each pair 3 D from the
+// next. Not chaotic, so the same collisions happen at both time steps. For each pair the
+// energy E = kinetic + (1/2) k_n delta^2 (computed here from the positions) is watched through
+// its collision; velocity-Verlet keeps it to a bounded error of order (omega dt)^2.
+Scene elastic_pairs(double dt) {
+  Scene s = test::empty_scene(20, 20);
+  s.grain_grain = restitution_form(1.0, 1.0, 0.0, 2e5);
+  s.dt = dt;
+  for (int k = 0; k < 20; ++k) {
+    const double b = 0.9 * k / 19.0, v = 0.5 + 0.1 * k, gap = 0.01 + 0.013 * k;
+    s.initial_grains.push_back(test::grain(Vec3(5, 3 * k, 10), Vec3(v / 2, 0, 0)));
+    s.initial_grains.push_back(
+        test::grain(Vec3(5 + std::sqrt(1 - b * b) + gap, 3 * k + b, 10), Vec3(-v / 2, 0, 0)));
+  }
+  return s;
+}
+
+// Mean over the pairs of max_t |E_pair(t) - E_pair(0)| / E_pair(0).
+double pair_energy_error(double dt) {
+  Simulation sim(elastic_pairs(dt));
+  const GrainArrays& g = sim.grains();
+  auto energy = [&](int k) {
+    const int a = 2 * k, b = 2 * k + 1;
+    double e = 0;
+    for (int i : {a, b}) e += 0.5 * g.mass[i] * (g.vx[i] * g.vx[i] + g.vy[i] * g.vy[i] + g.vz[i] * g.vz[i]);
+    const double r = Vec3(g.x[a] - g.x[b], g.y[a] - g.y[b], g.z[a] - g.z[b]).norm();
+    if (r < 1) e += 0.5 * 2e5 * (1 - r) * (1 - r);
+    return e;
+  };
+  std::vector<double> e0(20), worst(20, 0.0);
+  for (int k = 0; k < 20; ++k) e0[k] = energy(k);
+  const auto steps = static_cast<std::uint64_t>(std::llround(0.25 / dt));  // all collisions done
+  std::size_t contacts = 0;
+  for (std::uint64_t s = 0; s < steps; ++s) {
+    sim.step(1);
+    contacts += sim.contact_count();
+    for (int k = 0; k < 20; ++k) worst[k] = std::max(worst[k], std::abs(energy(k) - e0[k]) / e0[k]);
+  }
+  EXPECT_GT(contacts, 20 * 10u) << "every pair must collide";
+  double mean = 0;
+  for (double w : worst) mean += w / 20;
+  return mean;
+}
+
 TEST(Conservation, ElasticEnergyErrorShrinksAsDtSquared) {
   // t_c = pi sqrt(m_eff / k_n) = 4.97e-3 for e_n = 1: dt = t_c / 20 and t_c / 40.
   const double t_c = kPi * std::sqrt(0.5 / 2e5);
-  const Drift coarse = run_gas(t_c / 20, 1.0);
-  const Drift fine = run_gas(t_c / 40, 1.0);
-  test::report("energy_error_dt_tc/20", coarse.max_energy_error);
-  test::report("energy_error_dt_tc/40", fine.max_energy_error);
-  test::report("ratio", coarse.max_energy_error / fine.max_energy_error);
-  ASSERT_GT(coarse.contacts_seen, 1000u) << "the gas must collide";
-  // Velocity-Verlet: the energy error is bounded (no secular drift) and O(dt^2).
-  EXPECT_LT(coarse.max_energy_error, 5e-3);
-  EXPECT_GE(coarse.max_energy_error / fine.max_energy_error, 3.0);
-  EXPECT_LE(coarse.max_energy_error / fine.max_energy_error, 5.0);
+  const double coarse = pair_energy_error(t_c / 20), fine = pair_energy_error(t_c / 40);
+  test::report("energy_error_dt_tc/20", coarse);
+  test::report("energy_error_dt_tc/40", fine);
+  test::report("ratio", coarse / fine);
+  EXPECT_LT(coarse, 5e-3);
+  EXPECT_GE(coarse / fine, 3.0);
+  EXPECT_LE(coarse / fine, 5.0);
+}
+
+// The many-body gas: chaotic, so dt and dt/2 do not follow the same collisions, but the
+// energy error stays bounded (no drift) through hundreds of collisions.
+TEST(Conservation, ElasticGasEnergyStaysBounded) {
+  const double t_c = kPi * std::sqrt(0.5 / 2e5);
+  const Drift d = run_gas(t_c / 20, 1.0);
+  test::report("max_energy_error", d.max_energy_error);
+  ASSERT_GT(d.contacts_seen, 1000u) << "the gas must collide";
+  EXPECT_LT(d.max_energy_error, 1e-3);
 }
 
 TEST(Conservation, MomentumWithoutWalls) {
@@ -99,18 +151,18 @@ TEST(Conservation, MomentumWithoutWalls) {
 // ---- A small dense flowing bed -----------------------------------------------------------
 
 // The FCC bed (288 grains, 6 x 4 x 3 cells, L = 8.49, W = 6.26) at theta = 30 degrees, run for
-// 0.2 time units from the lattice so that it is dense, in contact everywhere and flowing.
+// 0.5 time units from the lattice so that it is dense (about 1.7 contacts per grain) and flowing.
 const std::vector<GrainInit>& flowing_bed_state() {
   static const std::vector<GrainInit> state = [] {
-    Simulation sim(test::bed_scene(test::fcc_bed(6, 4, 3, 0.3, 11)));
-    sim.step(2000);
+    Simulation sim(test::bed_scene(test::fcc_bed(6, 4, 3, 0.1, 11)));
+    sim.step(5000);
     return sim.grain_states();
   }();
   return state;
 }
 
 Scene flowing_bed_scene() {
-  Scene s = test::bed_scene(test::fcc_bed(6, 4, 3, 0.3, 11));
+  Scene s = test::bed_scene(test::fcc_bed(6, 4, 3, 0.1, 11));
   s.initial_grains = flowing_bed_state();
   return s;
 }
@@ -199,11 +251,11 @@ TEST(Reproducibility, RandomStartIsReproducibleFromTheSeed) {
 // one, provided the springs of the lasting contacts are carried across each rebuild.
 TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
   Scene small = flowing_bed_scene(), large = flowing_bed_scene();
-  small.neighbor_skin = 0.02;
+  small.neighbor_skin = 0.005;
   large.neighbor_skin = 0.4;
   Simulation a(small), b(large);
-  a.step(3000);
-  b.step(3000);
+  a.step(4000);
+  b.step(4000);
   test::report("rebuilds_small_skin", static_cast<double>(a.neighbor_rebuilds()));
   test::report("rebuilds_large_skin", static_cast<double>(b.neighbor_rebuilds()));
   EXPECT_GT(a.neighbor_rebuilds(), 30u);
@@ -215,8 +267,8 @@ TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
 // ---- Energy audit of a dense flowing case -------------------------------------------------
 
 struct Audit {
-  double worst_relative = 0;  // max over samples of |residual| / gravity_work
-  double final_relative = 0;
+  double final_relative = 0;         // |residual| / gravity_work at the end
+  double worst_budget_relative = 0;  // max over samples of |residual| / (gravity_work + E(0))
   EnergyAudit last;
 };
 
@@ -224,33 +276,53 @@ Audit audit(double dt, double duration) {
   Scene s = test::bed_scene(test::fcc_bed(6, 4, 3, 0.3, 11));
   s.dt = dt;
   s.duration = duration;
-  s.sample_interval = 0.1;
+  s.sample_interval = 0.05;
   Simulation sim(s);
+  const EnergyAudit start = sim.energy();
+  const double e0 = start.kinetic_translational + start.kinetic_rotational + start.elastic;
   test::Recorder rec;
   Observer* obs[] = {&rec};
   EXPECT_EQ(sim.run(obs).end, RunEnd::kDuration);
   Audit a;
   for (const Sample& x : rec.samples)
-    if (x.energy.gravity_work > 0)
-      a.worst_relative = std::max(a.worst_relative, std::abs(x.energy.residual) / x.energy.gravity_work);
+    a.worst_budget_relative = std::max(a.worst_budget_relative,
+                                       std::abs(x.energy.residual) / (x.energy.gravity_work + e0));
   a.last = rec.samples.back().energy;
   a.final_relative = std::abs(a.last.residual) / a.last.gravity_work;
   return a;
 }
 
-TEST(EnergyAudit, ResidualOfDenseFlowIsSmallAndShrinksWithDt) {
+// The agitated FCC bed (288 grains, random velocities up to 0.3 sqrt(gD)) collapsing and
+// flowing at theta = 30 degrees for 2 time units: hundreds of collisions, sliding and rolling
+// contacts, with the bed and the walls. The dissipation is measured as the work the
+// dissipative forces do in the kicks, so the residual is velocity-Verlet's error on the
+// normal springs: O(dt^2). Bound (docs/validation.md): |residual| < 2e-4 of the gravity work
+// at dt = 1e-4 (measured 4.1e-5), and it shrinks by 3 to 5 when dt halves.
+TEST(EnergyAudit, ResidualOfDenseFlowIsSmallAndShrinksAsDtSquared) {
   const Audit coarse = audit(1e-4, 2.0), fine = audit(5e-5, 2.0);
   const EnergyAudit& e = coarse.last;
   test::report("gravity_work", e.gravity_work);
   test::report("kinetic", e.kinetic_translational + e.kinetic_rotational);
-  test::report("dissipated", e.dissipated_normal_damping + e.dissipated_tangential_damping + e.dissipated_sliding);
-  test::report("residual_over_gravity_work_dt1e-4", coarse.worst_relative);
-  test::report("residual_over_gravity_work_dt5e-5", fine.worst_relative);
-  test::report("ratio", coarse.worst_relative / fine.worst_relative);
+  test::report("elastic", e.elastic);
+  test::report("dissipated_normal_damping", e.dissipated_normal_damping);
+  test::report("dissipated_tangential_damping", e.dissipated_tangential_damping);
+  test::report("dissipated_sliding", e.dissipated_sliding);
+  test::report("residual_dt1e-4", e.residual);
+  test::report("residual_dt5e-5", fine.last.residual);
+  test::report("residual_over_gravity_work_dt1e-4", coarse.final_relative);
+  test::report("residual_over_gravity_work_dt5e-5", fine.final_relative);
+  test::report("ratio", coarse.final_relative / fine.final_relative);
   EXPECT_GT(e.dissipated_sliding, 0);
   EXPECT_GT(e.dissipated_normal_damping, 0);
-  EXPECT_LT(coarse.worst_relative, 1e-2);
-  EXPECT_GT(coarse.worst_relative / fine.worst_relative, 1.8);
+  EXPECT_GT(e.dissipated_tangential_damping, 0);
+  EXPECT_LT(coarse.final_relative, 2e-4);
+  EXPECT_GE(std::abs(e.residual / fine.last.residual), 3.0);
+  EXPECT_LE(std::abs(e.residual / fine.last.residual), 5.0);
+  // Through the whole run, including the collapse when the gravity work is still small: the
+  // residual stays below 1e-3 of the energy that went through the system (gravity work plus
+  // the initial kinetic energy, 12.7 mgD).
+  EXPECT_LT(coarse.worst_budget_relative, 1e-3);
+  test::report("worst_residual_over_budget_dt1e-4", coarse.worst_budget_relative);
 }
 
 }  // namespace

@@ -11,7 +11,10 @@
 
 namespace dem {
 
-// What one contact did during one step, for the energy audit (all >= 0, in mgD).
+// Estimates of what one contact dissipated during one step (power at the half-step velocity
+// times dt), in mgD. The simulation measures the dissipation from the work the forces do in the
+// velocity-Verlet kicks (see Simulation::step); it uses these estimates only to share the
+// tangential part between damping and sliding.
 struct ContactDissipation {
   double normal_damping = 0;
   double tangential_damping = 0;
@@ -23,6 +26,10 @@ struct ContactForce {
   Vec3 tangential = Vec3::Zero();  // the tangential part of force, for torques
   double normal = 0;          // signed normal force, > 0 repulsive
   double elastic_energy = 0;  // (1/2) k_n delta^2 + (1/2) k_t |xi|^2 after the step
+  double spring_energy = 0;   // its tangential part, (1/2) k_t |xi|^2
+  // The non-conservative part of the normal force, for the energy audit: the normal force
+  // minus the spring's k_n delta (the damping, or the clip).
+  double normal_dissipative = 0;
   ContactDissipation dissipated;
 };
 
@@ -56,12 +63,20 @@ inline ContactForce evaluate_contact(const PairCoefficients& c, bool clip_attrac
   double f_n = c.k_n * overlap - c.gamma_n * v_n;
   if (clip_attractive && f_n < 0) f_n = 0;
   out.normal = f_n;
+  out.normal_dissipative = f_n - c.k_n * overlap;
   // Power of the non-elastic part of the normal force: gamma_n v_n^2, or k_n delta v_n once clipped.
-  out.dissipated.normal_damping = -(f_n - c.k_n * overlap) * v_n * dt;
+  out.dissipated.normal_damping = -out.normal_dissipative * v_n * dt;
   out.elastic_energy = 0.5 * c.k_n * overlap * overlap;
 
   const double f_max = c.mu * std::abs(f_n);
   if constexpr (Law == TangentialLaw::kHistory) {
+    if (c.mu == 0) {
+      // No friction: the force is always capped at zero, and a spring would only store the
+      // reset's meaningless -gamma_t v_t / k_t.
+      spring.setZero();
+      out.force = f_n * n;
+      return out;
+    }
     // Keep the spring in the current tangent plane, preserving its length (the contact frame
     // rotates), then add this step's tangential displacement of the contact points.
     const double old_length2 = spring.squaredNorm();
@@ -73,20 +88,19 @@ inline ContactForce evaluate_contact(const PairCoefficients& c, bool clip_attrac
     Vec3 f_t = -c.k_t * spring - c.gamma_t * v_t;
     const double f_t_norm = f_t.norm();
     if (f_t_norm > f_max) {
-      // Sliding: cap at Coulomb and reset the spring to be consistent with the capped force.
+      // Sliding: cap at Coulomb and reset the spring to be consistent with the capped force,
+      // -k_t xi - gamma_t v_t = F_t (as LAMMPS' gran/hooke/history does).
       f_t *= f_max / f_t_norm;
       if (c.k_t > 0)
         spring = -(f_t + c.gamma_t * v_t) / c.k_t;
       else
         spring.setZero();  // no spring (k_t = 0, an explicit-form choice): nothing to keep
+      out.dissipated.sliding = -f_t.dot(v_t) * dt;
+    } else {
+      out.dissipated.tangential_damping = c.gamma_t * v_t.squaredNorm() * dt;
     }
-    const double new_length2 = spring.squaredNorm();
-    const double work_on_contact = -f_t.dot(v_t) * dt;  // energy taken from relative motion
-    const double spring_gain = 0.5 * c.k_t * (new_length2 - old_length2);
-    out.dissipated.tangential_damping = std::min(c.gamma_t * v_t.squaredNorm() * dt,
-                                                 std::max(work_on_contact - spring_gain, 0.0));
-    out.dissipated.sliding = work_on_contact - spring_gain - out.dissipated.tangential_damping;
-    out.elastic_energy += 0.5 * c.k_t * new_length2;
+    out.spring_energy = 0.5 * c.k_t * spring.squaredNorm();
+    out.elastic_energy += out.spring_energy;
     out.tangential = f_t;
   } else {
     const double v_t_norm = v_t.norm();
