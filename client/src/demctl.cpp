@@ -4,7 +4,8 @@
 // Exit codes (sysexits where one fits): 0 success; 1 the job ended FAILED; 2 it ended
 // CANCELLED; 64 usage; 65 bad case data (INVALID_ARGUMENT); 66 missing input (a case file, a
 // job name the server does not know); 69 server unavailable; 70 internal error; 73 cannot
-// write the output file; 75 the server is full, try later (RESOURCE_EXHAUSTED).
+// write the output file; 74 a download does not match its SHA-256; 75 the server is full, try
+// later (RESOURCE_EXHAUSTED); 77 the server refused the token (UNAUTHENTICATED).
 #include <unistd.h>
 
 #include <csignal>
@@ -17,9 +18,11 @@
 
 #include <CLI/CLI.hpp>
 #include <grpcpp/grpcpp.h>
+#include <spdlog/spdlog.h>
 
 #include "dem/service/case.hpp"
 #include "dem/service/server.hpp"
+#include "dem/service/sha256.hpp"
 #include "dem/v1/dem.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "progress.hpp"
@@ -31,7 +34,7 @@ using dem::v1::DemService;
 
 constexpr int kExitFailed = 1, kExitCancelled = 2, kExitUsage = 64, kExitDataError = 65,
               kExitNoInput = 66, kExitUnavailable = 69, kExitSoftware = 70, kExitCantCreate = 73,
-              kExitTempFail = 75;
+              kExitIoError = 74, kExitTempFail = 75, kExitNoPermission = 77;
 
 // An error that ends the command with an exit code.
 struct CommandError {
@@ -47,6 +50,8 @@ int exit_code(const grpc::Status& status) {
     case grpc::StatusCode::UNAVAILABLE:
     case grpc::StatusCode::DEADLINE_EXCEEDED: return kExitUnavailable;
     case grpc::StatusCode::RESOURCE_EXHAUSTED: return kExitTempFail;
+    case grpc::StatusCode::UNAUTHENTICATED:
+    case grpc::StatusCode::PERMISSION_DENIED: return kExitNoPermission;
     default: return kExitSoftware;
   }
 }
@@ -134,7 +139,9 @@ std::uint64_t fetch(Session& s, const std::string& name, const fs::path& output)
   auto reader = s.stub->FetchResult(&context, request);
   dem::v1::ResultChunk chunk;
   std::uint64_t total = 0;
+  std::string sha256;
   while (reader->Read(&chunk)) {
+    sha256 = chunk.sha256();
     if (chunk.offset() != offset)
       throw CommandError{kExitSoftware, "fetch: the server sent bytes out of order"};
     file.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
@@ -154,6 +161,12 @@ std::uint64_t fetch(Session& s, const std::string& name, const fs::path& output)
     throw CommandError{kExitCantCreate, "fetch " + name + ": wrote " + std::to_string(offset) +
                                             " of " + std::to_string(total) + " bytes to " +
                                             partial.string()};
+  if (!sha256.empty() && dem::service::sha256_file(partial) != sha256) {
+    // Resumed onto bytes of another file, or corrupted on the way: nothing of it can be kept.
+    fs::remove(partial, ec);
+    throw CommandError{kExitIoError, "fetch " + name + ": the download does not match the "
+                                     "result's SHA-256 " + sha256 + "; removed it, fetch again"};
+  }
   fs::rename(partial, output, ec);
   if (ec) throw CommandError{kExitCantCreate, "cannot move the result to " + output.string()};
   return total;
@@ -263,6 +276,8 @@ int run_local(const std::string& case_path, fs::path output, bool json) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // The in-process server of `run` logs only what the user must see; progress is ours.
+  spdlog::set_level(spdlog::level::warn);
   CLI::App app{"demctl: run DEM cases here or on a demd server, follow them, fetch results"};
   app.set_version_flag("--version", dem::service::code_version());
   app.require_subcommand(1);

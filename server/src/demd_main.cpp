@@ -4,6 +4,7 @@
 #include <thread>
 
 #include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include "dem/service/server.hpp"
@@ -29,6 +30,8 @@ int main(int argc, char** argv) {
                  "longest simulated duration accepted, sqrt(D/g) (0: no limit)")
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  // Logs go to stderr, as a service manager or a container runtime expects.
+  spdlog::set_default_logger(spdlog::stderr_color_mt("demd"));
   if (options.listen.empty()) {
     spdlog::error("--listen: an address is required (host:port)");
     return 64;

@@ -105,7 +105,8 @@ grpc::Status DemServiceImpl::FetchResult(grpc::ServerContext* context,
                                          const dem::v1::FetchResultRequest* request,
                                          grpc::ServerWriter<dem::v1::ResultChunk>* writer) {
   return guarded([&] {
-    const std::filesystem::path path = jobs_.result_path(request->name());
+    const JobManager::ResultFile result = jobs_.result_file(request->name());
+    const std::filesystem::path& path = result.path;
     std::ifstream file(path, std::ios::binary);
     if (!file) return grpc::Status(grpc::StatusCode::INTERNAL, "cannot open the result file");
     const std::uint64_t total = std::filesystem::file_size(path);
@@ -124,6 +125,7 @@ grpc::Status DemServiceImpl::FetchResult(grpc::ServerContext* context,
       const std::size_t n = static_cast<std::size_t>(file.gcount());
       chunk.set_offset(offset);
       chunk.set_total_size(total);
+      chunk.set_sha256(result.sha256);
       chunk.set_data(buffer.data(), n);
       if (!writer->Write(chunk)) return grpc::Status::OK;
       offset += n;

@@ -4,7 +4,10 @@
 #include <fstream>
 #include <system_error>
 
+#include <spdlog/spdlog.h>
+
 #include "dem/io/result_writer.hpp"
+#include "dem/service/sha256.hpp"
 #include "dem/simulation.hpp"
 
 namespace dem::service {
@@ -69,7 +72,8 @@ struct JobManager::Record {
   dem::Scene scene;
   std::string case_json;
   std::filesystem::path result;
-  std::vector<JobEvent> events;  // event k has sequence k + 1
+  std::vector<JobEvent> events;  // event k has sequence sequence_base_ + k + 1
+  bool cancel_requested = false;
 };
 
 // Feeds the live stream: every sample becomes an event and the job's progress.
@@ -86,6 +90,46 @@ class JobStreamObserver final : public dem::Observer {
 JobManager::JobManager(JobManagerOptions options, std::unique_ptr<Executor> executor)
     : options_(std::move(options)), executor_(std::move(executor)) {
   std::filesystem::create_directories(options_.data_dir / "jobs");
+  store_ = std::make_unique<JobStore>(options_.data_dir / "jobs.sqlite");
+  // 2^40 events per job and server start: a restarted server's sequence numbers are larger
+  // than any its predecessor gave out, so a resuming watcher never skips a new event.
+  sequence_base_ = (store_->incarnation() - 1) << 40;
+  recover();
+}
+
+void JobManager::recover() {
+  std::lock_guard lock(mutex_);
+  for (StoredJob& stored : store_->load()) {
+    auto record = std::make_shared<Record>();
+    record->job = std::move(stored.job);
+    const std::string& name = record->job.name();
+    const std::string id = job_id(name);
+    record->result = options_.data_dir / "jobs" / id / "result.h5";
+    record->case_json = case_to_json(record->job.case_());
+    jobs_.emplace(name, record);
+    order_.push_back(name);
+    if (!stored.request_id.empty()) by_request_id_.emplace(stored.request_id, name);
+    const dem::v1::JobState state = record->job.state();
+    if (terminal(state)) {
+      JobEvent event;
+      *event.mutable_job() = record->job;
+      publish(*record, std::move(event));
+      continue;
+    }
+    try {
+      record->scene = scene_from_case(record->job.case_(), options_.limits);
+    } catch (const CaseError& e) {
+      change_state(*record, dem::v1::FAILED,
+                   std::string("no longer accepted by this server: ") + e.what());
+      continue;
+    }
+    // A job that was running starts again from the beginning; its result file is rewritten.
+    spdlog::info("{}: taken over from an earlier server ({})", name,
+                 dem::v1::JobState_Name(state));
+    record->job.clear_progress();
+    change_state(*record, dem::v1::QUEUED);
+    executor_->post(id, [this, record](std::stop_token stop) { run(record, stop); });
+  }
 }
 
 JobManager::~JobManager() { shutdown(); }
@@ -102,7 +146,7 @@ JobManager::Record& JobManager::find(std::string_view name) const {
 }
 
 void JobManager::publish(Record& r, JobEvent event) {
-  event.set_sequence(r.events.size() + 1);
+  event.set_sequence(sequence_base_ + r.events.size() + 1);
   r.events.push_back(std::move(event));
   changed_.notify_all();
 }
@@ -115,8 +159,19 @@ void JobManager::change_state(Record& r, JobState state, const std::string& erro
     r.job.set_end_time_unix_ms(now_unix_ms());
     std::error_code ec;
     const auto size = std::filesystem::file_size(r.result, ec);
-    if (!ec) r.job.set_result_size(size);
+    if (!ec) {
+      r.job.set_result_size(size);
+      try {
+        r.job.set_result_sha256(sha256_file(r.result));
+      } catch (const std::exception& e) {
+        spdlog::warn("{}: {}", r.job.name(), e.what());
+      }
+    }
   }
+  // The store first: a state a watcher has seen is one a restarted server knows.
+  store_->update(r.job);
+  spdlog::info("{}: {}{}{}", r.job.name(), dem::v1::JobState_Name(state), error.empty() ? "" : ": ",
+               error);
   JobEvent event;
   *event.mutable_job() = r.job;
   publish(r, std::move(event));
@@ -158,6 +213,8 @@ Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id) {
     const std::filesystem::path folder = options_.data_dir / "jobs" / id;
     std::filesystem::create_directories(folder);
     record->result = folder / "result.h5";
+    record->job.set_state(dem::v1::QUEUED);
+    store_->insert(record->job, request_id);
     jobs_.emplace(name, record);
     order_.push_back(name);
     if (!request_id.empty()) by_request_id_.emplace(request_id, name);
@@ -207,6 +264,14 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
     error = e.what();
   }
   std::lock_guard lock(mutex_);
+  if (end_state == dem::v1::CANCELLED && stopping_ && !record->cancel_requested) {
+    // Stopped by a server shutdown, not by its user: it stays RUNNING in the store and the
+    // next server on this folder runs it again.
+    store_->update(record->job);
+    spdlog::info("{}: interrupted by the shutdown at t = {}", record->job.name(),
+                 record->job.progress().time());
+    return;
+  }
   change_state(*record, end_state, error);
 }
 
@@ -243,6 +308,7 @@ Job JobManager::cancel(std::string_view name) {
   Record& r = find(name);
   if (terminal(r.job.state())) return r.job;
   const JobState before = r.job.state();
+  r.cancel_requested = true;
   const std::string id = job_id(r.job.name());
   lock.unlock();
   // A queued job is dropped by the executor and never runs, so it is marked here; a running
@@ -259,14 +325,17 @@ JobManager::EventBatch JobManager::events_after(
     std::chrono::steady_clock::time_point deadline) const {
   std::unique_lock lock(mutex_);
   const Record& r = find(name);
-  changed_.wait_until(lock, deadline, [&] { return r.events.size() > after; });
+  // An after_sequence from before this server started replays this server's whole log.
+  const std::size_t first =
+      after <= sequence_base_ ? 0 : static_cast<std::size_t>(after - sequence_base_);
+  changed_.wait_until(lock, deadline, [&] { return r.events.size() > first; });
   EventBatch batch;
-  for (std::size_t k = after; k < r.events.size(); ++k) batch.events.push_back(r.events[k]);
-  batch.ended = terminal(r.job.state()) && after + batch.events.size() == r.events.size();
+  for (std::size_t k = first; k < r.events.size(); ++k) batch.events.push_back(r.events[k]);
+  batch.ended = terminal(r.job.state()) && first + batch.events.size() >= r.events.size();
   return batch;
 }
 
-std::filesystem::path JobManager::result_path(std::string_view name) const {
+JobManager::ResultFile JobManager::result_file(std::string_view name) const {
   std::lock_guard lock(mutex_);
   const Record& r = find(name);
   if (!terminal(r.job.state()))
@@ -276,7 +345,7 @@ std::filesystem::path JobManager::result_path(std::string_view name) const {
   if (!std::filesystem::exists(r.result))
     throw ServiceError(ServiceError::Code::kFailedPrecondition,
                        std::string(name) + " ended without a result file: " + r.job.error());
-  return r.result;
+  return {r.result, r.job.result_sha256()};
 }
 
 void JobManager::shutdown() {
@@ -286,10 +355,6 @@ void JobManager::shutdown() {
     stopping_ = true;
   }
   executor_->shutdown();
-  // Jobs the executor dropped from its queue never ran.
-  std::lock_guard lock(mutex_);
-  for (auto& [name, r] : jobs_)
-    if (r->job.state() == dem::v1::QUEUED) change_state(*r, dem::v1::CANCELLED, "server shut down");
 }
 
 }  // namespace dem::service

@@ -65,7 +65,7 @@ TEST(Examples, StudyCasesAreTheStudysSweep) {
 TEST(Examples, QuickCaseIsSmall) {
   const Scene s = scene_from_case(load_case_file(kExamples / "quick.toml"));
   EXPECT_EQ(s.grain_count, 229u);  // round(6 * 2 * 10 * 6 / pi)
-  EXPECT_EQ(std::llround(s.duration / s.dt), 5000);
+  EXPECT_EQ(std::llround(s.duration / s.dt), 50000);
 }
 
 TEST(Toml, KeysMapOntoFields) {
@@ -174,7 +174,7 @@ TEST(Json, EquivalentOfQuickGivesAnEqualMessage) {
   const v1::Case from_json = parse_case_json(R"({
     "name": "quick",
     "scene": {"length": 10, "width": 6, "holdup": 2, "inclination_deg": 30, "polydispersity": 0},
-    "run": {"dt": 1e-4, "duration": 0.5, "seed": "1", "sample_interval": 0.05,
+    "run": {"dt": 1e-4, "duration": 5, "seed": "1", "sample_interval": 0.05,
             "allow_large_dt": false, "threads": 1, "neighbor_skin": 0.2},
     "initial": {"packing_fraction": 0.3},
     "materials": {

@@ -55,8 +55,12 @@ std::filesystem::path make_temp_dir(const std::string& prefix) {
   return templ;
 }
 
-DemdProcess::DemdProcess(std::vector<std::string> extra_args) {
-  data_dir_ = make_temp_dir("demd-test");
+DemdProcess::DemdProcess(std::vector<std::string> extra_args, std::filesystem::path data_dir)
+    : data_dir_(std::move(data_dir)) {
+  if (data_dir_.empty()) {
+    data_dir_ = make_temp_dir("demd-test");
+    owns_data_dir_ = true;
+  }
   address_ = "127.0.0.1:" + std::to_string(free_loopback_port());
   std::vector<std::string> args = {DEMD_PATH, "--listen", address_, "--data", data_dir_.string()};
   args.insert(args.end(), extra_args.begin(), extra_args.end());
@@ -64,7 +68,7 @@ DemdProcess::DemdProcess(std::vector<std::string> extra_args) {
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
   posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(),
-                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
+                                   O_WRONLY | O_CREAT | O_APPEND, 0644);
   posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
   std::vector<char*> argv = c_strings(args);
   if (posix_spawn(&pid_, DEMD_PATH, &actions, nullptr, argv.data(), environ) != 0)
@@ -73,17 +77,21 @@ DemdProcess::DemdProcess(std::vector<std::string> extra_args) {
   auto channel = grpc::CreateChannel(address_, grpc::InsecureChannelCredentials());
   if (!channel->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(20))) {
     stop();
-    std::ifstream in(log);
-    std::stringstream text;
-    text << in.rdbuf();
-    throw std::runtime_error("demd did not come up on " + address_ + ": " + text.str());
+    throw std::runtime_error("demd did not come up on " + address_ + ": " + this->log());
   }
+}
+
+std::string DemdProcess::log() const {
+  std::ifstream in(data_dir_ / "demd.log");
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
 }
 
 DemdProcess::~DemdProcess() {
   stop();
   std::error_code ec;
-  std::filesystem::remove_all(data_dir_, ec);
+  if (owns_data_dir_) std::filesystem::remove_all(data_dir_, ec);
 }
 
 std::unique_ptr<dem::v1::DemService::Stub> DemdProcess::stub() const {
@@ -91,9 +99,9 @@ std::unique_ptr<dem::v1::DemService::Stub> DemdProcess::stub() const {
       grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
 }
 
-int DemdProcess::stop() {
+int DemdProcess::stop(int signal) {
   if (pid_ <= 0) return -1;
-  kill(pid_, SIGTERM);
+  kill(pid_, signal);
   int status = 0;
   waitpid(pid_, &status, 0);
   pid_ = -1;

@@ -17,18 +17,24 @@ std::filesystem::path make_temp_dir(const std::string& prefix);
 
 class DemdProcess {
  public:
-  explicit DemdProcess(std::vector<std::string> extra_args = {});
+  // With `data_dir` empty, a fresh temporary folder that the destructor removes; otherwise
+  // that folder, kept (a restart on the folder of a killed server).
+  explicit DemdProcess(std::vector<std::string> extra_args = {},
+                       std::filesystem::path data_dir = {});
   ~DemdProcess();
   const std::string& address() const { return address_; }
   const std::filesystem::path& data_dir() const { return data_dir_; }
   std::unique_ptr<dem::v1::DemService::Stub> stub() const;
-  // Sends SIGTERM and waits; returns the exit status (as from waitpid).
-  int stop();
+  // Sends SIGTERM (or another signal) and waits; returns the status as from waitpid.
+  int stop(int signal = 15);
+  // The server's log so far.
+  std::string log() const;
 
  private:
   pid_t pid_ = -1;
   std::string address_;
   std::filesystem::path data_dir_;
+  bool owns_data_dir_ = false;
 };
 
 // Runs a program to its end; returns its exit code (or 128 + signal), output captured.

@@ -19,6 +19,7 @@
 #include "dem/scene.hpp"
 #include "dem/service/case.hpp"
 #include "dem/service/executor.hpp"
+#include "dem/service/job_store.hpp"
 #include "dem/v1/dem.pb.h"
 
 namespace dem::service {
@@ -35,7 +36,10 @@ class ServiceError : public std::runtime_error {
 };
 
 struct JobManagerOptions {
-  std::filesystem::path data_dir;  // results go to data_dir/jobs/{id}/result.h5
+  // Results go to data_dir/jobs/{id}/result.h5, the job store is data_dir/jobs.sqlite. A
+  // manager started on the folder of an earlier one takes its jobs over: finished ones as they
+  // are, queued ones queued again, running ones run again.
+  std::filesystem::path data_dir;
   CaseLimits limits;
   std::size_t max_queued = 0;  // jobs waiting beyond the running ones; 0: no limit
   std::string code_version;
@@ -69,9 +73,14 @@ class JobManager {
 
   // The result file of a job once it exists (kNotFound for an unknown job,
   // kFailedPrecondition while it is queued or running, or if it has no file).
-  std::filesystem::path result_path(std::string_view name) const;
+  struct ResultFile {
+    std::filesystem::path path;
+    std::string sha256;  // recorded when the job ended
+  };
+  ResultFile result_file(std::string_view name) const;
 
-  // Stops taking jobs, stops the running ones (they end CANCELLED), waits for them.
+  // Stops taking jobs, stops the running ones and waits for them. They stay QUEUED or
+  // RUNNING in the job store, so a server started on the same folder takes them up again.
   void shutdown();
 
  private:
@@ -80,9 +89,12 @@ class JobManager {
   void run(std::shared_ptr<Record> record, std::stop_token stop);
   void publish(Record& r, dem::v1::JobEvent event);  // caller holds mutex_
   void change_state(Record& r, dem::v1::JobState state, const std::string& error = {});
+  void recover();  // jobs of an earlier server on the same folder
 
   JobManagerOptions options_;
   std::unique_ptr<Executor> executor_;
+  std::unique_ptr<JobStore> store_;
+  std::uint64_t sequence_base_ = 0;  // event k of a job has sequence sequence_base_ + k + 1
   mutable std::mutex mutex_;
   mutable std::condition_variable changed_;
   std::map<std::string, std::shared_ptr<Record>, std::less<>> jobs_;  // by name
