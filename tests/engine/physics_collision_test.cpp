@@ -75,6 +75,7 @@ struct HeadOnCase {
   double speed;  // sqrt(gD)
   bool clip;
 };
+void PrintTo(const HeadOnCase& c, std::ostream* os) { *os << c.name; }
 
 MaterialPair material(const HeadOnCase& c) {
   MaterialPair p = c.e_n == 0.972 ? study_grain_grain()
@@ -147,6 +148,7 @@ struct ObliqueCase {
   double v_n;
   bool clip;
 };
+void PrintTo(const ObliqueCase& c, std::ostream* os) { *os << c.name; }
 
 class Oblique : public ::testing::TestWithParam<ObliqueCase> {};
 

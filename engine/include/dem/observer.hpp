@@ -13,7 +13,12 @@ class Simulation;
 
 // Energy audit since the start of the run, in mgD. The balance
 //   gravity_work = (kinetic + elastic) - (kinetic + elastic at t = 0) + dissipated
-// holds up to integration error; residual is its left side minus its right side.
+// holds up to integration error; residual is its left side minus its right side. The losses
+// are measured as the work the dissipative forces do in the velocity-Verlet kicks (normal
+// damping exactly; the tangential losses as the tangential forces' work minus what the springs
+// keep, split into damping, from the contacts' gamma_t v_t^2 estimate, and sliding, the rest).
+// The residual is then velocity-Verlet's bounded, O(dt^2) error on the normal springs
+// (docs/validation.md: 4e-5 of the gravity work at dt = 1e-4 in a dense flow).
 struct EnergyAudit {
   double kinetic_translational = 0;
   double kinetic_rotational = 0;
