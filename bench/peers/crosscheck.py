@@ -111,6 +111,23 @@ def cmd_beds(a):
           % (n, ke[-1], ke[-1] / n, pos[:, 2].max(), a.members, a.eps))
 
 
+def student_t_quantile(p, dof):
+    """Quantile of Student's t distribution (no scipy: Simpson integration of the density)."""
+    c = math.exp(math.lgamma((dof + 1) / 2.0) - math.lgamma(dof / 2.0)) / math.sqrt(dof * math.pi)
+
+    def cdf(x):
+        u = np.linspace(0.0, x, 2001)
+        f = c * (1.0 + u * u / dof) ** (-(dof + 1) / 2.0)
+        h = u[1] - u[0]
+        return 0.5 + h / 3.0 * (f[0] + f[-1] + 4.0 * f[1:-1:2].sum() + 2.0 * f[2:-1:2].sum())
+
+    lo, hi = 0.0, 1000.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if cdf(mid) < p else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def read_project(path):
     import h5py
     with h5py.File(path, "r") as f:
@@ -163,10 +180,11 @@ def cmd_compare(a):
         spread = np.maximum(vp.max(0) - vp.min(0), vl.max(0) - vl.min(0))
         diff0 = np.abs(vp[0] - vl[0])          # identical start state, the headline
         diffk = np.abs(vp - vl)                # every member: project vs LAMMPS
-        # Pointwise test: a cross-code difference is flagged where it exceeds the within-code
-        # spread plus a floor of 1e-3 sqrt(gD) (the spread is 0 at t = 0 by construction).
+        # Pointwise count (information only): points where a cross-code difference exceeds the
+        # within-code spread plus a floor (the spread is 0 at t = 0 by construction).
         floor = a.floor
         flagged = int(np.sum(diffk > spread[None, :] + floor))
+        flagged0 = int(np.sum(diff0 > spread + floor))
         within = []
         for X in (vp, vl):
             for i in range(a.members):
@@ -175,18 +193,45 @@ def cmd_compare(a):
         within = np.array(within)
         rms_cross = float(np.sqrt(np.mean(diffk ** 2)))
         rms_within = float(np.sqrt(np.mean(within ** 2)))
-        # Ensemble means and their difference against its standard error.
+        # Ensemble means and their difference against its standard error: a systematic offset
+        # between the codes would show here even where single curves are lost in the chaos.
         mp, ml = vp.mean(0), vl.mean(0)
-        se = np.sqrt(vp.var(0, ddof=1) / a.members + vl.var(0, ddof=1) / a.members) if a.members > 1 else np.zeros_like(mp)
-        ok = (diff0.max() <= spread.max() + floor) and (diffk.max() <= spread.max() + floor) \
-            and rms_cross <= 2.0 * rms_within + floor
+        if a.members > 1:
+            se = np.sqrt(vp.var(0, ddof=1) / a.members + vl.var(0, ddof=1) / a.members)
+        else:
+            se = np.zeros_like(mp)
+        z = np.abs(mp - ml) / (se + a.se_floor)
+        # Threshold: Student's t at 99.9 % two-sided with 2 (M - 1) degrees of freedom; V(t) is
+        # correlated over ~0.5 time units, so a 5-unit window holds ~10 independent tests and
+        # the chance of a false alarm over the window is ~1 %.
+        z_max = student_t_quantile(0.9995, 2 * (a.members - 1)) if a.members > 1 else float("inf")
+        # Verdict: (A) the cross-code difference of the bit-identical start state stays within the
+        # largest within-code spread of the window; (B) no systematic offset of the ensemble
+        # means beyond z_max standard errors; (C) cross-code differences are, in rms, not larger than
+        # within-code ones by more than the sampling noise of a few members allows (x 1.5).
+        ok_a = diff0.max() <= spread.max()
+        ok_b = z.max() <= z_max
+        ok_c = rms_cross <= 1.5 * rms_within
+        # (D) before the chaos takes over (t before the spread first exceeds PRE_LEVEL): both codes start bit-identical, so their
+        # difference is round-off amplified by the chaos and must stay below the spread grown
+        # from the EPS perturbations; any real difference of the contact law shows here first.
+        above = np.nonzero(spread > a.pre_level)[0]
+        t_chaos = t[above[0]] if len(above) else t[-1] + 1.0
+        pre = (t < t_chaos) & (t > 0)
+        ok_d = bool(np.all(diff0[pre] <= spread[pre]))
+        ratio_pre = float(np.max(diff0[pre] / spread[pre])) if pre.any() else float("nan")
+        t_pre = float(t[pre][-1]) if pre.any() else float("nan")
+        ok = ok_a and ok_b and ok_c and ok_d
         s = dict(theta=ang, n_samples=len(steps), t_end=float(t[-1]), max_diff0=float(diff0.max()),
                  t_max_diff0=float(t[np.argmax(diff0)]), max_diff_all=float(diffk.max()),
                  max_spread=float(spread.max()), t_max_spread=float(t[np.argmax(spread)]),
-                 rms_cross=rms_cross, rms_within=rms_within, flagged=flagged,
-                 n_points=int(diffk.size), max_mean_diff=float(np.abs(mp - ml).max()),
-                 max_se=float(se.max()), V_end_project=float(mp[-1]), V_end_lammps=float(ml[-1]),
-                 agree=bool(ok))
+                 rms_cross=rms_cross, rms_within=rms_within, flagged=flagged, flagged0=flagged0,
+                 n_points=int(diffk.size), n_samples0=int(diff0.size),
+                 max_mean_diff=float(np.abs(mp - ml).max()), max_se=float(se.max()),
+                 max_z=float(z.max()), t_max_z=float(t[np.argmax(z)]), z_max=float(z_max),
+                 V_end_project=float(mp[-1]), V_end_lammps=float(ml[-1]),
+                 ratio_pre=ratio_pre, t_pre=t_pre,
+                 ok_a=bool(ok_a), ok_b=bool(ok_b), ok_c=bool(ok_c), ok_d=ok_d, agree=bool(ok))
         # First time the difference (or spread) passes 1e-3: where chaos takes over.
         def first_above(x, lvl=1e-3):
             i = np.nonzero(x > lvl)[0]
@@ -255,12 +300,20 @@ def cmd_compare(a):
     print()
     print("summary (window 0 <= t <= %g, floor %.0e):" % (summary[0]["t_end"], a.floor))
     for s in summary:
-        print("  theta %s: max|V_p - V_l| = %.3g (state 0, at t = %.2f), %.3g (any state); "
-              "max seed spread = %.3g; rms cross %.3g vs rms within %.3g; "
-              "%d of %d points above spread + floor; mean curves differ by <= %.3g (s.e. <= %.3g) -> %s"
-              % (s["theta"], s["max_diff0"], s["t_max_diff0"], s["max_diff_all"], s["max_spread"],
-                 s["rms_cross"], s["rms_within"], s["flagged"], s["n_points"], s["max_mean_diff"],
-                 s["max_se"], "AGREE" if s["agree"] else "DISAGREE"))
+        yn = lambda b: "yes" if b else "NO"
+        print("  theta %s: (A) max|V_p - V_l| of state 0 = %.3g (t = %.2f) <= max seed spread %.3g (t = %.2f): %s"
+              % (s["theta"], s["max_diff0"], s["t_max_diff0"], s["max_spread"], s["t_max_spread"], yn(s["ok_a"])))
+        print("            (B) ensemble means differ by <= %.3g; largest |mean_p - mean_l| / s.e. = %.2f (t = %.2f) <= %.2f: %s"
+              % (s["max_mean_diff"], s["max_z"], s["t_max_z"], s["z_max"], yn(s["ok_b"])))
+        print("            (C) rms cross-code difference %.3g vs rms within-code %.3g (ratio %.2f) <= 1.5: %s"
+              % (s["rms_cross"], s["rms_within"], s["rms_cross"] / s["rms_within"], yn(s["ok_c"])))
+        print("            (D) before the spread first exceeds %.0e (t <= %.2f): largest |V_p - V_l| / spread = %.2g <= 1: %s"
+              % (a.pre_level, s["t_pre"], s["ratio_pre"], yn(s["ok_d"])))
+        print("            info: first t with |diff| > 1e-3: %.2f (state 0) vs %.2f (seed spread); points above spread + %.0e: "
+              "%d of %d (state 0), %d of %d (all states)"
+              % (s["t_diff0_above_1e-3"], s["t_spread_above_1e-3"], a.floor, s["flagged0"], s["n_samples0"],
+                 s["flagged"], s["n_points"]))
+        print("            -> %s" % ("AGREE" if s["agree"] else "DISAGREE"))
         if "project_cpu_s" in s:
             print("    run time per run (%d steps, %d grains, one thread each): project %.1f s wall / %.1f s CPU, "
                   "LAMMPS %.1f s wall / %.1f s CPU (ratio CPU %.2f)"
@@ -296,6 +349,8 @@ def main():
     c.add_argument("--dt", type=float, default=1e-4)
     c.add_argument("--grains", type=int, default=0)
     c.add_argument("--floor", type=float, default=1e-3)
+    c.add_argument("--se-floor", type=float, default=1e-4)
+    c.add_argument("--pre-level", type=float, default=1e-4)
     c.add_argument("--print-every", type=float, default=0.25)
     a = ap.parse_args()
     return {"render": cmd_render, "lammps-vars": cmd_lammps_vars, "beds": cmd_beds,

@@ -10,7 +10,7 @@
 #   OUT_DIR     where the table's CSV, the summary and the PNG go (work files in OUT_DIR/work)
 #   --angles "30 40"   inclinations, degrees (default "30 40")
 #   --members M        start states per code: the bed and M-1 copies with one grain moved by
-#                      EPS along x (default 4)
+#                      EPS along x (default 8)
 #   --eps EPS          that displacement, D (default 1e-9)
 #   --duration T       simulated time of each run from rest, sqrt(D/g) (default 5)
 #   --settle T         settling time of the bed at inclination 0 (default 15)
@@ -31,7 +31,7 @@ helper="$here/crosscheck.py"
 usage() { sed -n '2,25p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 64; }
 [[ $# -ge 2 ]] || usage
 build=$(cd "$1" && pwd); out=$2; shift 2
-angles="30 40"; members=4; eps=1e-9; duration=5; settle=15; seed=1
+angles="30 40"; members=8; eps=1e-9; duration=5; settle=15; seed=1
 width=10; length=10; holdup=4; jobs=1; lmp=lmp
 dt=1e-4; sample=0.05; skin=0.2
 while [[ $# -gt 0 ]]; do
