@@ -28,6 +28,7 @@ add_subdirectory(engine)
 add_subdirectory(proto)
 add_subdirectory(server)
 add_subdirectory(client)
+add_subdirectory(bench)
 
 include(CTest)
 if(BUILD_TESTING)

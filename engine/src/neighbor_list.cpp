@@ -117,4 +117,14 @@ void NeighborList::build(const GrainArrays& g) {
     std::sort(partners_.begin() + offsets_[i], partners_.begin() + offsets_[i + 1]);
 }
 
+std::size_t NeighborList::bytes() const {
+  std::size_t bytes = 0;
+  auto add = [&bytes](const auto&... v) {
+    ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
+  };
+  add(offsets_, partners_, previous_offsets_, previous_partners_, x_at_build_, y_at_build_,
+      z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, pairs_);
+  return bytes;
+}
+
 }  // namespace dem

@@ -22,7 +22,21 @@ class NeighborList {
 
   // Lists the pairs i < j with |r_ij| < R_i + R_j + skin. The previous list stays readable
   // through previous_*() until the next build, so contact history can be carried over.
+  // The list (its pairs and their order) must stay a function of the positions and radii it is
+  // built from: resuming a checkpoint rebuilds it from the saved reference positions and
+  // relies on getting the same list as the run that saved it (checkpoint.hpp).
   void build(const GrainArrays& g);
+
+  // Positions at the last build, which needs_rebuild() measures displacements from.
+  std::span<const double> x_at_build() const { return x_at_build_; }
+  std::span<const double> y_at_build() const { return y_at_build_; }
+  std::span<const double> z_at_build() const { return z_at_build_; }
+  // Rebuilds the list a checkpoint saved: built from `at_build` (the saved reference positions
+  // and the radii), and counted as `builds` builds so far.
+  void restore(const GrainArrays& at_build, std::uint64_t builds) {
+    build(at_build);
+    builds_ = builds;
+  }
 
   // Compressed rows: partners of i are partners()[offsets()[i] .. offsets()[i+1]), sorted, > i.
   std::span<const std::uint32_t> offsets() const { return offsets_; }
@@ -31,6 +45,7 @@ class NeighborList {
   std::span<const std::uint32_t> previous_partners() const { return previous_partners_; }
   std::uint64_t builds() const { return builds_; }
   double skin() const { return skin_; }
+  std::size_t bytes() const;  // held, scratch included
 
  private:
   double length_, width_, skin_;

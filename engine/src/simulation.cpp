@@ -124,6 +124,19 @@ std::uint64_t Simulation::total_steps() const {
 std::uint64_t Simulation::neighbor_rebuilds() const { return impl_->neighbors.builds(); }
 std::size_t Simulation::contact_count() const { return impl_->contacts; }
 
+std::size_t Simulation::state_bytes() const {
+  const GrainArrays& g = grains_;
+  const Impl& m = *impl_;
+  std::size_t bytes = 0;
+  auto add = [&bytes](const auto&... v) {
+    ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
+  };
+  add(g.x, g.y, g.z, g.vx, g.vy, g.vz, g.wx, g.wy, g.wz, g.fx, g.fy, g.fz, g.tx, g.ty, g.tz,
+      g.radius, g.mass, g.inv_mass, g.inv_inertia);
+  add(m.pair_springs, m.wall_springs, m.dnx, m.dny, m.dnz, m.ftx, m.fty, m.ftz);
+  return bytes + m.neighbors.bytes();
+}
+
 // Carries the springs of pairs still listed across a rebuild; a pair that left the list was
 // not in contact (its distance exceeds the skin) and loses its history.
 void Simulation::carry_contact_history() {

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "dem/checkpoint.hpp"
 #include "dem/observer.hpp"
 #include "dem/scene.hpp"
 
@@ -35,6 +36,10 @@ struct GrainArrays {
 class Simulation {
  public:
   explicit Simulation(Scene scene);
+  // Resumes a run from a checkpoint of it (checkpoint()): the state is the saved one, and
+  // run() continues from state.step. Throws SimulationError if the state is not of this scene
+  // (fingerprint) or is inconsistent (array sizes, a spring of a pair not in the list).
+  Simulation(Scene scene, const SimulationState& resume_from);
   ~Simulation();
   Simulation(const Simulation&) = delete;
   Simulation& operator=(const Simulation&) = delete;
@@ -46,7 +51,20 @@ class Simulation {
   // Runs until scene.duration (or until stopped), calling observers at t = 0 and every
   // sample_interval. Never throws SimulationError: a blow-up ends the run as kFailed, after the
   // observers have seen the samples computed so far.
-  RunOutcome run(std::span<Observer* const> observers, std::stop_token stop = {});
+  // A resumed simulation calls Observer::on_resume instead of on_start (the sample of the
+  // checkpoint's step, if it is a sampling step, was already given to the observers of the
+  // run that saved it), then samples at the same steps as the uninterrupted run.
+  // With a sink, a checkpoint is written every checkpoint_every_steps rounded up to a multiple
+  // of steps_per_sample (right after that step's sample; 0: never), and once more when the run
+  // stops on a stop request; never after a failure nor at the end of the duration. Observers
+  // see on_checkpoint just before each. Checkpoints do not change the trajectory.
+  RunOutcome run(std::span<Observer* const> observers, std::stop_token stop = {},
+                 CheckpointSink* sink = nullptr, std::uint64_t checkpoint_every_steps = 0);
+
+  // The full state, to resume from (dem/checkpoint.hpp). O(N + pairs); changes nothing.
+  SimulationState checkpoint() const;
+  // True if constructed from a checkpoint.
+  bool resumed() const { return resumed_; }
 
   const Scene& scene() const { return scene_; }
   const GrainArrays& grains() const { return grains_; }
@@ -62,6 +80,9 @@ class Simulation {
   // Number of neighbour-list rebuilds so far, and current contacts (pairs in contact).
   std::uint64_t neighbor_rebuilds() const;
   std::size_t contact_count() const;
+  // Bytes held by the state of the grains, the neighbour list and the contact history
+  // (capacities, scratch included): the memory a run needs per grain, whatever grains do.
+  std::size_t state_bytes() const;
 
   // The current state as a start state (positions, velocities, spins, diameters).
   std::vector<GrainInit> grain_states() const;
@@ -74,10 +95,12 @@ class Simulation {
   void carry_contact_history();
   [[noreturn]] void report_deep_overlap() const;
   [[noreturn]] void report_escape() const;  // throws SimulationError naming the grain and the cause
+  void restore(const SimulationState& state);  // checkpoint.cpp's inverse, for the constructor
 
   Scene scene_;
   GrainArrays grains_;
   std::uint64_t step_ = 0;
+  bool resumed_ = false;
   std::unique_ptr<Impl> impl_;
 };
 

@@ -1,0 +1,217 @@
+// dem-bench: engine throughput on a case (issue 4). Loads a case file, optionally a start state
+// from a positions file, runs a number of steps on a number of threads with Simulation::step
+// (no observers: a benchmark measures the step loop, not the sinks), and prints grains x steps
+// per second, neighbour-list rebuilds, mean contacts per grain and peak memory.
+//
+// A second mode, --write-settled FILE, makes the settled bed the benchmark scenes start from:
+// the case's grains fall from the loose random layer at inclination 0 until the kinetic energy
+// per grain is small, and the state (velocities and spins zeroed: "a bed at rest") is written.
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "dem/service/case.hpp"
+#include "dem/simulation.hpp"
+#include "dem/state_io.hpp"
+
+#ifndef DEM_BENCH_SIMD
+#define DEM_BENCH_SIMD "unknown"
+#endif
+
+namespace {
+
+constexpr int kUsage = 64, kDataError = 65, kNoInput = 66, kInternal = 70, kCantCreate = 73;
+
+void usage() {
+  std::cerr <<
+      "usage: dem-bench CASE [--positions FILE] [--steps N] [--threads T] [--dt DT] [--json]\n"
+      "       dem-bench CASE --write-settled FILE [--settle-time T] [--settle-ke K] [--dt DT]\n"
+      "  CASE               case file (TOML or JSON)\n"
+      "  --positions FILE   start state (x y z [vx vy vz [wx wy wz [d]]] a line)\n"
+      "  --steps N          steps to time (default 1000)\n"
+      "  --warmup N         steps run before timing (default 0)\n"
+      "  --threads T        engine threads (default: the case's)\n"
+      "  --dt DT            time step override, sqrt(D/g)\n"
+      "  --json             one JSON object instead of text\n"
+      "  --write-settled F  settle the case at inclination 0 and write the bed to F\n"
+      "  --settle-time T    longest settling time, sqrt(D/g) (default 40)\n"
+      "  --settle-ke K      stop once the kinetic energy per grain is below K, mgD (default 1e-6)\n";
+}
+
+std::uint64_t peak_rss_bytes() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<std::uint64_t>(u.ru_maxrss) * 1024;  // Linux reports kilobytes
+}
+
+double kinetic_energy_per_grain(const dem::Simulation& sim) {
+  const dem::Sample s = sim.sample();
+  return s.kinetic_energy / static_cast<double>(std::max<std::size_t>(1, sim.grain_count()));
+}
+
+std::string json_escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string case_path, positions, settled_path;
+  std::uint64_t steps = 1000, warmup = 0;
+  unsigned threads = 0;
+  double dt = 0, settle_time = 40, settle_ke = 1e-6;
+  bool json = false;
+  std::string command;
+  for (int a = 0; a < argc; ++a) command += (a ? " " : "") + std::string(argv[a]);
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    auto value = [&]() -> std::string {
+      if (a + 1 >= argc) {
+        std::cerr << "dem-bench: " << arg << " needs a value\n";
+        std::exit(kUsage);
+      }
+      return argv[++a];
+    };
+    try {
+      if (arg == "--positions") positions = value();
+      else if (arg == "--steps") steps = std::stoull(value());
+      else if (arg == "--warmup") warmup = std::stoull(value());
+      else if (arg == "--threads") threads = static_cast<unsigned>(std::stoul(value()));
+      else if (arg == "--dt") dt = std::stod(value());
+      else if (arg == "--json") json = true;
+      else if (arg == "--write-settled") settled_path = value();
+      else if (arg == "--settle-time") settle_time = std::stod(value());
+      else if (arg == "--settle-ke") settle_ke = std::stod(value());
+      else if (arg == "-h" || arg == "--help") { usage(); return 0; }
+      else if (!arg.empty() && arg[0] == '-') { usage(); return kUsage; }
+      else if (case_path.empty()) case_path = arg;
+      else { usage(); return kUsage; }
+    } catch (const std::exception&) {
+      std::cerr << "dem-bench: bad value for " << arg << "\n";
+      return kUsage;
+    }
+  }
+  if (case_path.empty()) { usage(); return kUsage; }
+
+  dem::Scene scene;
+  try {
+    const dem::v1::Case c = dem::service::load_case_file(case_path);
+    scene = dem::service::scene_from_case(c);
+    if (!positions.empty()) {
+      // The start state replaces the loose packing; the case's holdup only named the scene.
+      scene.initial_grains = dem::read_grain_states_file(positions);
+      scene.grain_count = scene.initial_grains.size();
+    }
+  } catch (const dem::service::CaseFileMissing& e) {
+    std::cerr << "dem-bench: " << e.what() << "\n";
+    return kNoInput;
+  } catch (const std::exception& e) {
+    std::cerr << "dem-bench: " << e.what() << "\n";
+    return kDataError;
+  }
+  if (threads > 0) scene.threads = threads;
+  if (dt > 0) scene.dt = dt;
+
+  try {
+    if (!settled_path.empty()) {
+      // Settling: horizontal, so the bed is the same for every inclination it is tilted to.
+      scene.inclination = 0;
+      dem::Simulation sim(scene);
+      const std::uint64_t chunk = std::max<std::uint64_t>(1, std::llround(0.5 / scene.dt));
+      double ke = kinetic_energy_per_grain(sim);
+      // At least the fall from the top of the loose layer: the layer is still moving before it.
+      while (sim.time() < settle_time && (sim.time() < 2.0 || ke > settle_ke)) {
+        sim.step(chunk);
+        ke = kinetic_energy_per_grain(sim);
+        std::cerr << "settling: t = " << sim.time() << ", kinetic energy per grain = " << ke << "\n";
+      }
+      std::vector<dem::GrainInit> bed = sim.grain_states();
+      for (auto& g : bed) g.velocity.setZero(), g.spin.setZero();
+      // Written in cell order (z-major, as the neighbour list's cells): grains that touch are
+      // near each other in memory, and a chute flow, which shears layers past each other in x,
+      // keeps that order for long. The engine never reorders grains itself (results must not
+      // depend on when the neighbour list was rebuilt), so the start state's order is the one.
+      const double cell = 1.2;
+      auto key = [&](const dem::GrainInit& g) {
+        return std::tuple(std::floor(g.position.z() / cell), std::floor(g.position.y() / cell),
+                          g.position.x());
+      };
+      std::stable_sort(bed.begin(), bed.end(),
+                       [&](const auto& a, const auto& b) { return key(a) < key(b); });
+      std::ofstream out(settled_path);
+      if (!out) {
+        std::cerr << "dem-bench: cannot write " << settled_path << "\n";
+        return kCantCreate;
+      }
+      out << "# settled bed: " << command << "\n# t = " << sim.time()
+          << ", kinetic energy per grain at the end = " << ke << " mgD (velocities zeroed)\n";
+      dem::write_grain_states(out, bed);
+      if (!out) return kCantCreate;
+      std::cerr << "wrote " << bed.size() << " grains to " << settled_path << "\n";
+      return 0;
+    }
+
+    dem::Simulation sim(scene);
+    if (warmup) sim.step(warmup);
+    const std::uint64_t rebuilds_before = sim.neighbor_rebuilds();
+    const auto t0 = std::chrono::steady_clock::now();
+    sim.step(steps);
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const std::uint64_t rebuilds = sim.neighbor_rebuilds() - rebuilds_before;
+    const double grains = static_cast<double>(sim.grain_count());
+    const double throughput = wall > 0 ? grains * static_cast<double>(steps) / wall : 0;
+    // Each contact touches two grains (a wall contact one): contacts per grain counts both ends.
+    const double contacts_per_grain =
+        grains > 0 ? 2.0 * static_cast<double>(sim.contact_count()) / grains : 0;
+    const std::uint64_t rss = peak_rss_bytes();
+    const std::size_t state_bytes = sim.state_bytes();
+    if (json) {
+      std::printf(
+          "{\"particle_steps_per_second\": %.6g, \"steps\": %llu, \"grains\": %zu, "
+          "\"threads\": %u, \"wall_seconds\": %.6g, \"rebuilds\": %llu, "
+          "\"contacts_per_grain\": %.6g, \"peak_rss_bytes\": %llu, \"state_bytes_per_grain\": "
+          "%.6g, \"simd\": \"%s\", \"command\": \"%s\"}\n",
+          throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
+          wall, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
+          static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
+          DEM_BENCH_SIMD, json_escape(command).c_str());
+    } else {
+      std::printf("command:             %s\n", command.c_str());
+      std::printf("simd:                %s\n", DEM_BENCH_SIMD);
+      std::printf("grains:              %zu\n", sim.grain_count());
+      std::printf("threads:             %u\n", scene.threads);
+      std::printf("steps:               %llu (dt = %g)\n", static_cast<unsigned long long>(steps),
+                  scene.dt);
+      std::printf("wall seconds:        %.4f\n", wall);
+      std::printf("grain-steps/s:       %.4g\n", throughput);
+      std::printf("rebuilds:            %llu\n", static_cast<unsigned long long>(rebuilds));
+      std::printf("contacts per grain:  %.3f (at the end)\n", contacts_per_grain);
+      std::printf("state bytes/grain:   %.1f (grain state + neighbour data + history)\n",
+                  static_cast<double>(state_bytes) / grains);
+      std::printf("peak RSS:            %.1f MiB\n", static_cast<double>(rss) / (1 << 20));
+    }
+  } catch (const dem::SimulationError& e) {
+    std::cerr << "dem-bench: the run failed: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "dem-bench: " << e.what() << "\n";
+    return kInternal;
+  }
+  return 0;
+}
