@@ -15,6 +15,7 @@ configure_file(include/dem/service/version.hpp.in
 find_package(CLI11 CONFIG REQUIRED)
 find_package(spdlog CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
 # The service: jobs, executor, gRPC adapter. demd and demctl (for `run`) link it.
@@ -28,7 +29,8 @@ add_library(dem_service STATIC
 target_include_directories(dem_service PUBLIC include
                            PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(dem_service PUBLIC dem_case dem_proto dem_engine
-                      PRIVATE dem_io SQLite::SQLite3 OpenSSL::Crypto spdlog::spdlog)
+                      PRIVATE dem_io SQLite::SQLite3 OpenSSL::Crypto spdlog::spdlog
+                              gRPC::grpc++_reflection)
 
 add_executable(demd src/demd_main.cpp)
 target_link_libraries(demd PRIVATE dem_service CLI11::CLI11 spdlog::spdlog)

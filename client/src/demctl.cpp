@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 #include <thread>
 
 #include <CLI/CLI.hpp>
@@ -91,7 +92,33 @@ struct Session {
   std::unique_ptr<DemService::Stub> stub;
   std::string server;  // for messages
   demctl::OutputMode mode = demctl::OutputMode::kLines;
+  std::string token;   // bearer token, sent with every call when set
+  // Every call goes through here so that none forgets the token.
+  void prepare(grpc::ClientContext& context) const {
+    if (!token.empty()) context.AddMetadata("authorization", "Bearer " + token);
+  }
 };
+
+// How to reach a server: plaintext, or TLS checked against a CA file (or the system's roots).
+struct Connection {
+  std::string server;
+  std::string token;
+  bool tls = false;
+  std::string tls_ca;  // PEM file; empty: the system's roots
+};
+
+std::shared_ptr<grpc::ChannelCredentials> credentials(const Connection& c) {
+  if (!c.tls && c.tls_ca.empty()) return grpc::InsecureChannelCredentials();
+  grpc::SslCredentialsOptions ssl;
+  if (!c.tls_ca.empty()) {
+    std::ifstream in(c.tls_ca);
+    if (!in) throw CommandError{kExitNoInput, "cannot read the CA file " + c.tls_ca};
+    std::stringstream text;
+    text << in.rdbuf();
+    ssl.pem_root_certs = text.str();
+  }
+  return grpc::SslCredentials(ssl);
+}
 
 dem::v1::Job submit(Session& s, const dem::v1::Case& c, const std::string& request_id) {
   dem::v1::SubmitJobRequest request;
@@ -99,6 +126,7 @@ dem::v1::Job submit(Session& s, const dem::v1::Case& c, const std::string& reque
   request.set_request_id(request_id);
   dem::v1::Job job;
   grpc::ClientContext context;
+  s.prepare(context);
   check(s.stub->SubmitJob(&context, request, &job), "submit", s.server);
   return job;
 }
@@ -110,6 +138,7 @@ dem::v1::Job watch(Session& s, const std::string& name, std::uint64_t after = 0)
   request.set_name(name);
   request.set_after_sequence(after);
   grpc::ClientContext context;
+  s.prepare(context);
   auto reader = s.stub->WatchJob(&context, request);
   dem::v1::JobEvent event;
   dem::v1::Job last;
@@ -136,6 +165,7 @@ std::uint64_t fetch(Session& s, const std::string& name, const fs::path& output)
   request.set_name(name);
   request.set_offset(offset);
   grpc::ClientContext context;
+  s.prepare(context);
   auto reader = s.stub->FetchResult(&context, request);
   dem::v1::ResultChunk chunk;
   std::uint64_t total = 0;
@@ -193,14 +223,14 @@ void print_job(const Session& s, const dem::v1::Job& job) {
   if (!job.error().empty()) std::printf("  error: %s\n", job.error().c_str());
 }
 
-Session connect(const std::string& server, bool json) {
+Session connect(const Connection& c, bool json) {
   Session s;
-  s.server = server;
+  s.server = c.server;
+  s.token = c.token;
   s.mode = demctl::output_mode(json);
   grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(256 * 1024 * 1024);
-  s.stub = DemService::NewStub(
-      grpc::CreateCustomChannel(server, grpc::InsecureChannelCredentials(), args));
+  args.SetMaxReceiveMessageSize(64 << 20);
+  s.stub = DemService::NewStub(grpc::CreateCustomChannel(c.server, credentials(c), args));
   return s;
 }
 
@@ -281,9 +311,23 @@ int main(int argc, char** argv) {
   CLI::App app{"demctl: run DEM cases here or on a demd server, follow them, fetch results"};
   app.set_version_flag("--version", dem::service::code_version());
   app.require_subcommand(1);
-  std::string server = std::getenv("DEM_SERVER") ? std::getenv("DEM_SERVER") : "127.0.0.1:50051";
+  const auto env = [](const char* name) {
+    const char* value = std::getenv(name);
+    return std::string(value ? value : "");
+  };
+  Connection connection;
+  connection.server = env("DEM_SERVER").empty() ? "127.0.0.1:50051" : env("DEM_SERVER");
+  connection.token = env("DEM_TOKEN");
+  connection.tls_ca = env("DEM_TLS_CA");
+  std::string& server = connection.server;
   bool json = false;
   app.add_option("--server", server, "demd address (host:port; default $DEM_SERVER or 127.0.0.1:50051)");
+  app.add_option("--token", connection.token,
+                 "bearer token of the server (default $DEM_TOKEN; prefer the variable: a "
+                 "command line is visible to other users of the machine)");
+  app.add_flag("--tls", connection.tls, "connect over TLS, checked against the system's roots");
+  app.add_option("--tls-ca", connection.tls_ca,
+                 "connect over TLS, checked against this CA certificate (PEM; default $DEM_TLS_CA)");
   app.add_flag("--json", json, "machine-readable output (JSON, one object per line)");
 
   std::string case_path, job, output, request_id;
@@ -324,7 +368,7 @@ int main(int argc, char** argv) {
 
   try {
     if (*run) return run_local(case_path, output, json);
-    Session s = connect(server, json);
+    Session s = connect(connection, json);
     if (*submit_cmd) {
       const dem::v1::Job j = submit(s, load_case(case_path), request_id);
       if (!follow) {
@@ -338,7 +382,7 @@ int main(int argc, char** argv) {
     }
     if (*health_cmd) {
       auto health = grpc::health::v1::Health::NewStub(
-          grpc::CreateChannel(server, grpc::InsecureChannelCredentials()));
+          grpc::CreateChannel(server, credentials(connection)));
       grpc::health::v1::HealthCheckRequest request;
       grpc::health::v1::HealthCheckResponse response;
       grpc::ClientContext context;
@@ -358,6 +402,7 @@ int main(int argc, char** argv) {
     if (*get_cmd || *cancel_cmd) {
       dem::v1::Job j;
       grpc::ClientContext context;
+      s.prepare(context);
       if (*get_cmd) {
         dem::v1::GetJobRequest request;
         request.set_name(as_job_name(job));
@@ -378,6 +423,7 @@ int main(int argc, char** argv) {
         request.set_page_size(100);
         dem::v1::ListJobsResponse response;
         grpc::ClientContext context;
+        s.prepare(context);
         check(s.stub->ListJobs(&context, request, &response), "list", s.server);
         for (const dem::v1::Job& j : response.jobs()) {
           if (s.mode == demctl::OutputMode::kJson)

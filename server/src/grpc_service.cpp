@@ -1,22 +1,33 @@
 #include "dem/service/grpc_service.hpp"
 
+#include <openssl/crypto.h>
+
 #include <fstream>
 #include <vector>
 
 namespace dem::service {
 namespace {
 
+// Status messages travel in a header, whose size gRPC bounds (8 KiB by default).
+std::string bounded(const char* message) {
+  constexpr std::size_t kLongest = 2000;
+  std::string text = message;
+  if (text.size() > kLongest) text = text.substr(0, kLongest) + "... (cut)";
+  return text;
+}
+
 grpc::Status to_status(const ServiceError& e) {
+  const std::string message = bounded(e.what());
   switch (e.code()) {
     case ServiceError::Code::kInvalidArgument:
-      return {grpc::StatusCode::INVALID_ARGUMENT, e.what()};
-    case ServiceError::Code::kNotFound: return {grpc::StatusCode::NOT_FOUND, e.what()};
+      return {grpc::StatusCode::INVALID_ARGUMENT, message};
+    case ServiceError::Code::kNotFound: return {grpc::StatusCode::NOT_FOUND, message};
     case ServiceError::Code::kFailedPrecondition:
-      return {grpc::StatusCode::FAILED_PRECONDITION, e.what()};
+      return {grpc::StatusCode::FAILED_PRECONDITION, message};
     case ServiceError::Code::kResourceExhausted:
-      return {grpc::StatusCode::RESOURCE_EXHAUSTED, e.what()};
+      return {grpc::StatusCode::RESOURCE_EXHAUSTED, message};
   }
-  return {grpc::StatusCode::INTERNAL, e.what()};
+  return {grpc::StatusCode::INTERNAL, message};
 }
 
 // Runs a handler, turning what it throws into a status: nothing a request does may take the
@@ -28,49 +39,80 @@ grpc::Status guarded(F&& f) {
   } catch (const ServiceError& e) {
     return to_status(e);
   } catch (const std::exception& e) {
-    return {grpc::StatusCode::INTERNAL, e.what()};
+    return {grpc::StatusCode::INTERNAL, bounded(e.what())};
   }
+}
+
+std::int64_t now_unix_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
 }
 
 }  // namespace
 
+grpc::Status DemServiceImpl::authorize(const grpc::ServerContext* context) const {
+  if (options_.token.empty()) return grpc::Status::OK;
+  const auto& metadata = context->client_metadata();
+  const auto it = metadata.find("authorization");
+  if (it == metadata.end())
+    return {grpc::StatusCode::UNAUTHENTICATED,
+            "this server needs a token: demctl --token or DEM_TOKEN"};
+  const std::string_view given(it->second.data(), it->second.size());
+  const std::string expected = "Bearer " + options_.token;
+  // Constant time: how long a refusal takes says nothing of how much of a guess was right.
+  if (given.size() != expected.size() ||
+      CRYPTO_memcmp(given.data(), expected.data(), expected.size()) != 0)
+    return {grpc::StatusCode::UNAUTHENTICATED, "wrong token"};
+  return grpc::Status::OK;
+}
+
 DemServiceImpl::DemServiceImpl(JobManager& jobs, ServiceOptions options)
     : jobs_(jobs), options_(options) {}
 
-grpc::Status DemServiceImpl::SubmitJob(grpc::ServerContext*,
+grpc::Status DemServiceImpl::SubmitJob(grpc::ServerContext* context,
                                        const dem::v1::SubmitJobRequest* request,
                                        dem::v1::Job* job) {
+  if (grpc::Status denied = authorize(context); !denied.ok()) return denied;
   return guarded([&] {
     *job = jobs_.submit(request->case_(), request->request_id());
     return grpc::Status::OK;
   });
 }
 
-grpc::Status DemServiceImpl::GetJob(grpc::ServerContext*, const dem::v1::GetJobRequest* request,
+grpc::Status DemServiceImpl::GetJob(grpc::ServerContext* context, const dem::v1::GetJobRequest* request,
                                     dem::v1::Job* job) {
+  if (grpc::Status denied = authorize(context); !denied.ok()) return denied;
   return guarded([&] {
     *job = jobs_.get(request->name());
     return grpc::Status::OK;
   });
 }
 
-grpc::Status DemServiceImpl::ListJobs(grpc::ServerContext*,
+grpc::Status DemServiceImpl::ListJobs(grpc::ServerContext* context,
                                       const dem::v1::ListJobsRequest* request,
                                       dem::v1::ListJobsResponse* response) {
+  if (grpc::Status denied = authorize(context); !denied.ok()) return denied;
   return guarded([&] {
-    if (request->page_size() < 0)
-      return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "page_size: must be >= 0");
+    if (request->page_size() < 0 ||
+        static_cast<std::size_t>(request->page_size()) > options_.max_page_size)
+      return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                          "page_size: allowed 0 <= page_size <= " +
+                              std::to_string(options_.max_page_size) + " (0: the largest)");
+    const std::size_t page_size =
+        request->page_size() == 0 ? options_.max_page_size : request->page_size();
     std::string next;
-    for (dem::v1::Job& job : jobs_.list(request->page_size(), request->page_token(), &next))
+    for (dem::v1::Job& job : jobs_.list(page_size, request->page_token(), &next))
       *response->add_jobs() = std::move(job);
     response->set_next_page_token(next);
     return grpc::Status::OK;
   });
 }
 
-grpc::Status DemServiceImpl::CancelJob(grpc::ServerContext*,
+grpc::Status DemServiceImpl::CancelJob(grpc::ServerContext* context,
                                        const dem::v1::CancelJobRequest* request,
                                        dem::v1::Job* job) {
+  if (grpc::Status denied = authorize(context); !denied.ok()) return denied;
   return guarded([&] {
     *job = jobs_.cancel(request->name());
     return grpc::Status::OK;
@@ -80,6 +122,7 @@ grpc::Status DemServiceImpl::CancelJob(grpc::ServerContext*,
 grpc::Status DemServiceImpl::WatchJob(grpc::ServerContext* context,
                                       const dem::v1::WatchJobRequest* request,
                                       grpc::ServerWriter<dem::v1::JobEvent>* writer) {
+  if (grpc::Status denied = authorize(context); !denied.ok()) return denied;
   return guarded([&] {
     // The snapshot first (sequence 0: it is not an event of the log), then the log from
     // after_sequence on, live, until the job has ended and everything was sent.
@@ -87,6 +130,7 @@ grpc::Status DemServiceImpl::WatchJob(grpc::ServerContext* context,
     *snapshot.mutable_job() = jobs_.get(request->name());
     if (!writer->Write(snapshot)) return grpc::Status::OK;
     std::uint64_t after = request->after_sequence();
+    auto last_write = std::chrono::steady_clock::now();
     for (;;) {
       if (context->IsCancelled()) return grpc::Status::CANCELLED;
       if (stopping_) return grpc::Status(grpc::StatusCode::UNAVAILABLE, "server shutting down");
@@ -96,6 +140,15 @@ grpc::Status DemServiceImpl::WatchJob(grpc::ServerContext* context,
         if (!writer->Write(event)) return grpc::Status::OK;  // the client went away
         after = event.sequence();
       }
+      const auto now = std::chrono::steady_clock::now();
+      if (!batch.events.empty()) {
+        last_write = now;
+      } else if (now - last_write >= options_.heartbeat) {
+        dem::v1::JobEvent heartbeat;
+        heartbeat.mutable_heartbeat()->set_server_time_unix_ms(now_unix_ms());
+        if (!writer->Write(heartbeat)) return grpc::Status::OK;
+        last_write = now;
+      }
       if (batch.ended) return grpc::Status::OK;
     }
   });
@@ -104,6 +157,7 @@ grpc::Status DemServiceImpl::WatchJob(grpc::ServerContext* context,
 grpc::Status DemServiceImpl::FetchResult(grpc::ServerContext* context,
                                          const dem::v1::FetchResultRequest* request,
                                          grpc::ServerWriter<dem::v1::ResultChunk>* writer) {
+  if (grpc::Status denied = authorize(context); !denied.ok()) return denied;
   return guarded([&] {
     const JobManager::ResultFile result = jobs_.result_file(request->name());
     const std::filesystem::path& path = result.path;

@@ -137,10 +137,11 @@ JobManager::~JobManager() { shutdown(); }
 JobManager::Record& JobManager::find(std::string_view name) const {
   const auto it = jobs_.find(name);
   if (it == jobs_.end()) {
+    const std::string shown(name.substr(0, 80));
     if (job_id(name).empty())
       throw ServiceError(ServiceError::Code::kInvalidArgument,
-                         "name: '" + std::string(name) + "' is not a job name (jobs/{id})");
-    throw ServiceError(ServiceError::Code::kNotFound, "no job " + std::string(name));
+                         "name: '" + shown + "' is not a job name (jobs/{id})");
+    throw ServiceError(ServiceError::Code::kNotFound, "no job " + shown);
   }
   return *it->second;
 }

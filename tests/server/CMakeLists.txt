@@ -1,5 +1,6 @@
 # End-to-end tests: the real demd and demctl binaries, over loopback gRPC.
 add_executable(server_integration_tests integration_test.cpp demctl_test.cpp durability_test.cpp
+               security_test.cpp scale_test.cpp
                test_server.cpp)
 target_link_libraries(server_integration_tests PRIVATE dem_service dem_case dem_proto
                       GTest::gtest_main)

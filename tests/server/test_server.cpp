@@ -55,7 +55,8 @@ std::filesystem::path make_temp_dir(const std::string& prefix) {
   return templ;
 }
 
-DemdProcess::DemdProcess(std::vector<std::string> extra_args, std::filesystem::path data_dir)
+DemdProcess::DemdProcess(std::vector<std::string> extra_args, std::filesystem::path data_dir,
+                         std::filesystem::path tls_ca)
     : data_dir_(std::move(data_dir)) {
   if (data_dir_.empty()) {
     data_dir_ = make_temp_dir("demd-test");
@@ -74,7 +75,16 @@ DemdProcess::DemdProcess(std::vector<std::string> extra_args, std::filesystem::p
   if (posix_spawn(&pid_, DEMD_PATH, &actions, nullptr, argv.data(), environ) != 0)
     throw std::runtime_error("cannot start " + std::string(DEMD_PATH));
   posix_spawn_file_actions_destroy(&actions);
-  auto channel = grpc::CreateChannel(address_, grpc::InsecureChannelCredentials());
+  std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials();
+  if (!tls_ca.empty()) {
+    std::ifstream in(tls_ca);
+    std::stringstream pem;
+    pem << in.rdbuf();
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = pem.str();
+    credentials = grpc::SslCredentials(ssl);
+  }
+  auto channel = grpc::CreateChannel(address_, credentials);
   if (!channel->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(20))) {
     stop();
     throw std::runtime_error("demd did not come up on " + address_ + ": " + this->log());

@@ -19,12 +19,13 @@ class DemdProcess {
  public:
   // With `data_dir` empty, a fresh temporary folder that the destructor removes; otherwise
   // that folder, kept (a restart on the folder of a killed server).
+  // `tls_ca`: the server speaks TLS with a certificate of this CA (for the start-up check).
   explicit DemdProcess(std::vector<std::string> extra_args = {},
-                       std::filesystem::path data_dir = {});
+                       std::filesystem::path data_dir = {}, std::filesystem::path tls_ca = {});
   ~DemdProcess();
   const std::string& address() const { return address_; }
   const std::filesystem::path& data_dir() const { return data_dir_; }
-  std::unique_ptr<dem::v1::DemService::Stub> stub() const;
+  std::unique_ptr<dem::v1::DemService::Stub> stub() const;  // plaintext
   // Sends SIGTERM (or another signal) and waits; returns the status as from waitpid.
   int stop(int signal = 15);
   // The server's log so far.

@@ -70,7 +70,11 @@ MaterialPair material_from_case(const dem::v1::Material& m, const std::string& p
     } else if (m.tangential_law() == "viscous") {
       law = TangentialLaw::kViscous;
     } else {
-      throw CaseError(key("tangential_law"), "\"" + m.tangential_law() +
+      // A value echoed back is cut short: a message must fit in a gRPC status.
+      const std::string shown = m.tangential_law().size() > 40
+                                    ? m.tangential_law().substr(0, 40) + "..."
+                                    : m.tangential_law();
+      throw CaseError(key("tangential_law"), "\"" + shown +
                                                  "\" is not a tangential law; allowed: "
                                                  "\"history\", \"viscous\"");
     }
@@ -370,7 +374,22 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
                                   " t_c = " + format_number(dt_max, 6) +
                                   " (accuracy degrades long before the stability limit, about "
                                   "0.64 t_c); set run.allow_large_dt = true to run anyway");
+  if (limits.max_result_bytes > 0 && estimated_result_bytes(s) > limits.max_result_bytes)
+    throw CaseError("run.sample_interval",
+                    "the result file would hold about " +
+                        std::to_string(estimated_result_bytes(s) >> 20) +
+                        " MiB, more than this server's limit of " +
+                        std::to_string(limits.max_result_bytes >> 20) +
+                        " MiB (max_result_bytes); sample less often or run shorter");
   return s;
+}
+
+std::uint64_t estimated_result_bytes(const dem::Scene& scene) {
+  const double samples = std::floor(scene.duration / scene.sample_interval) + 1;
+  const double grains = static_cast<double>(
+      scene.initial_grains.empty() ? scene.grain_count : scene.initial_grains.size());
+  const double bytes = samples * 16 * 8 + grains * 2 * 10 * 8;
+  return bytes >= 1.8e19 ? UINT64_MAX : static_cast<std::uint64_t>(bytes);
 }
 
 }  // namespace dem::service

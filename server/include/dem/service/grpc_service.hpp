@@ -14,6 +14,12 @@ struct ServiceOptions {
   // How long a WatchJob stream waits for an event before it checks that its client is
   // still there.
   std::chrono::milliseconds watch_poll{500};
+  // A WatchJob stream with no event for this long gets a heartbeat.
+  std::chrono::milliseconds heartbeat{10'000};
+  // Bearer token every RPC of DemService must carry ("authorization: Bearer TOKEN"); empty:
+  // no check (a loopback-only server for one user).
+  std::string token;
+  std::size_t max_page_size = 1000;
 };
 
 class DemServiceImpl final : public dem::v1::DemService::Service {
@@ -37,6 +43,7 @@ class DemServiceImpl final : public dem::v1::DemService::Service {
   void stop_streams() { stopping_ = true; }
 
  private:
+  grpc::Status authorize(const grpc::ServerContext* context) const;
   JobManager& jobs_;
   ServiceOptions options_;
   std::atomic<bool> stopping_{false};

@@ -19,7 +19,18 @@ struct ServerOptions {
   std::size_t slots = 1;  // jobs running at once
   std::size_t max_queued = 0;
   CaseLimits limits;
+  std::string token;  // bearer token for DemService; empty: none
+  // TLS: PEM files of the server's certificate (chain) and private key; both or neither.
+  std::filesystem::path tls_cert, tls_key;
+  // Without TLS, only loopback addresses are accepted unless this is set: a token sent in
+  // the clear over a network is a token given away.
+  bool allow_plaintext_remote = false;
+  bool reflection = false;  // gRPC server reflection (schema only; not token-checked)
+  std::size_t max_request_bytes = 64 << 20;  // a case with 40,000 grains is about 4 MB
 };
+
+// True for 127.0.0.0/8, [::1], localhost, and unix sockets.
+bool is_loopback_address(const std::string& address);
 
 class Server {
  public:

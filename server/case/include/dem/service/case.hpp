@@ -52,7 +52,12 @@ std::string case_to_json(const dem::v1::Case& c);
 struct CaseLimits {
   std::size_t max_grains = 0;
   double max_duration = 0;  // sqrt(D/g)
+  std::uint64_t max_result_bytes = 0;  // estimated size of the result file
 };
+
+// What the result file of a scene will hold, about: the time series (a row of 16 doubles per
+// sample) and the start and end states of the grains (10 doubles each), bytes.
+std::uint64_t estimated_result_bytes(const dem::Scene& scene);
 
 // A start state may have its grains overlap each other, the base or a side wall by up to this
 // fraction of their (mean) diameter, as the contacts of the end state of a run do; deeper
