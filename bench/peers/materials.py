@@ -74,7 +74,7 @@ def main():
     print()
     print("# gamma_n, gamma_t: per unit effective mass [1/time], as LAMMPS takes them;")
     print("# *_phys = gamma * m_eff [force/velocity], as physics.md writes them.")
-    print("# command-line form for lammps_chute.py (k_n gamma_n k_t gamma_t mu):")
+    print("# explicit form (k_n gamma_n k_t gamma_t mu), as crosscheck.py gives it to both codes:")
     for name, p in ex.items():
         flag = "--gg" if name == "grain_grain" else "--gw"
         print("  %s %.10g %.10g %.10g %.10g %.10g" % (flag, p["k_n"], p["gamma_n"], p["k_t"],
