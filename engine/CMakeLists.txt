@@ -4,7 +4,8 @@ add_library(dem_engine STATIC
   src/state_io.cpp
   src/initial_packing.cpp
   src/neighbor_list.cpp
-  src/simulation.cpp)
+  src/simulation.cpp
+  src/checkpoint.cpp)
 target_include_directories(dem_engine PUBLIC include PRIVATE src)
 target_link_libraries(dem_engine PUBLIC Eigen3::Eigen Threads::Threads)
 if(OpenMP_CXX_FOUND)

@@ -52,6 +52,8 @@ struct Simulation::Impl {
   double elastic = 0;
   ContactDissipation dissipated;
   double initial_mechanical = 0;  // kinetic + elastic at t = 0
+  // Whatever here outlives a step must be saved by checkpoint() and put back by restore()
+  // (end of this file), or a resumed run is no longer bitwise identical.
   std::size_t contacts = 0;
 
   // The deepest overlap of the last force evaluation, as a fraction of the pair's mean diameter.
@@ -476,16 +478,38 @@ std::vector<GrainInit> Simulation::grain_states() const {
   return out;
 }
 
-RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token stop) {
+RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token stop,
+                           CheckpointSink* sink, std::uint64_t checkpoint_every_steps) {
   using Clock = std::chrono::steady_clock;
   const std::uint64_t total = total_steps();
   const std::uint64_t per_sample = steps_per_sample();
   // Cancellation is checked at least this often, whatever the sampling interval.
   constexpr std::uint64_t kMaxChunk = 1000;
+  // Periodic checkpoints fall on sampling steps, after the sample: a checkpoint then never
+  // holds a state whose samples are not all with the observers.
+  const std::uint64_t checkpoint_every =
+      sink && checkpoint_every_steps > 0
+          ? (checkpoint_every_steps + per_sample - 1) / per_sample * per_sample
+          : 0;
+  // The step of the last checkpoint written (or resumed from), not to write the same twice.
+  std::uint64_t checkpointed_at = resumed_ ? step_ : UINT64_MAX;
+  auto write_checkpoint = [&] {
+    if (checkpointed_at == step_) return;
+    checkpointed_at = step_;
+    for (Observer* o : observers) o->on_checkpoint(*this);
+    try {
+      sink->write(checkpoint());
+    } catch (...) {
+      // Sinks keep their own errors (checkpoint.hpp); a failed checkpoint does not end a run.
+    }
+  };
   RunOutcome outcome;
   {
     const Sample first = sample();
-    for (Observer* o : observers) o->on_start(*this, first);
+    for (Observer* o : observers) {
+      if (resumed_) o->on_resume(*this, first);
+      else o->on_start(*this, first);
+    }
   }
   auto last_time = Clock::now();
   std::uint64_t last_step = step_;
@@ -493,6 +517,8 @@ RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token
     if (stop.stop_requested()) {
       outcome.end = RunEnd::kCancelled;
       outcome.message = "cancelled at " + describe(step_, time());
+      // The state the run stopped in, so that a server shutting down loses nothing.
+      if (sink) write_checkpoint();
       break;
     }
     const std::uint64_t to_sample = per_sample - step_ % per_sample;
@@ -513,9 +539,186 @@ RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token
       last_step = step_;
       for (Observer* o : observers) o->on_sample(*this, s);
     }
+    if (checkpoint_every && step_ % checkpoint_every == 0 && step_ < total) write_checkpoint();
   }
   for (Observer* o : observers) o->on_finish(*this, outcome);
   return outcome;
+}
+
+// --- Checkpoints (dem/checkpoint.hpp) -----------------------------------------------------
+
+namespace {
+
+bool is_positive_zero(const Vec3& v) {
+  return v.x() == 0 && v.y() == 0 && v.z() == 0 && !std::signbit(v.x()) && !std::signbit(v.y()) &&
+         !std::signbit(v.z());
+}
+
+// The scene the resumed simulation is first built from: the checkpoint's grains as its start
+// state (no random packing is drawn), after checking the checkpoint is of `scene` and whole.
+Scene resume_scene(const Scene& scene, const SimulationState& s) {
+  if (s.format_version != SimulationState::kFormatVersion)
+    throw SimulationError("checkpoint format version " + std::to_string(s.format_version) +
+                          ", this engine reads version " +
+                          std::to_string(SimulationState::kFormatVersion));
+  if (const std::string why = fingerprint_mismatch(s.scene, scene); !why.empty())
+    throw SimulationError("checkpoint does not fit this scene: " + why);
+  const std::size_t n = s.x.size();
+  if (n != s.scene.grain_count)
+    throw SimulationError("checkpoint holds " + std::to_string(n) + " grains, its scene " +
+                          std::to_string(s.scene.grain_count));
+  const auto check = [](const char* name, std::size_t size, std::size_t expected) {
+    if (size != expected)
+      throw SimulationError(std::string("checkpoint: ") + name + " has " + std::to_string(size) +
+                            " values, expected " + std::to_string(expected));
+  };
+#define DEM_CHECK_SIZE(field, expected) check(#field, s.field.size(), expected)
+  DEM_CHECK_SIZE(y, n), DEM_CHECK_SIZE(z, n), DEM_CHECK_SIZE(vx, n), DEM_CHECK_SIZE(vy, n);
+  DEM_CHECK_SIZE(vz, n), DEM_CHECK_SIZE(wx, n), DEM_CHECK_SIZE(wy, n), DEM_CHECK_SIZE(wz, n);
+  DEM_CHECK_SIZE(diameter, n), DEM_CHECK_SIZE(fx, n), DEM_CHECK_SIZE(fy, n);
+  DEM_CHECK_SIZE(fz, n), DEM_CHECK_SIZE(tx, n), DEM_CHECK_SIZE(ty, n), DEM_CHECK_SIZE(tz, n);
+  DEM_CHECK_SIZE(dissipative_normal_x, n), DEM_CHECK_SIZE(dissipative_normal_y, n);
+  DEM_CHECK_SIZE(dissipative_normal_z, n), DEM_CHECK_SIZE(tangential_x, n);
+  DEM_CHECK_SIZE(tangential_y, n), DEM_CHECK_SIZE(tangential_z, n);
+  DEM_CHECK_SIZE(x_at_build, n), DEM_CHECK_SIZE(y_at_build, n), DEM_CHECK_SIZE(z_at_build, n);
+  const std::size_t springs = s.spring_i.size();
+  DEM_CHECK_SIZE(spring_j, springs), DEM_CHECK_SIZE(spring_x, springs);
+  DEM_CHECK_SIZE(spring_y, springs), DEM_CHECK_SIZE(spring_z, springs);
+  DEM_CHECK_SIZE(wall_spring_x, n * kWallCount), DEM_CHECK_SIZE(wall_spring_y, n * kWallCount);
+  DEM_CHECK_SIZE(wall_spring_z, n * kWallCount);
+#undef DEM_CHECK_SIZE
+  Scene start = scene;
+  start.initial_grains.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    GrainInit& g = start.initial_grains[i];
+    g.position = Vec3(s.x[i], s.y[i], s.z[i]);
+    g.velocity = Vec3(s.vx[i], s.vy[i], s.vz[i]);
+    g.spin = Vec3(s.wx[i], s.wy[i], s.wz[i]);
+    g.diameter = s.diameter[i];
+    if (!g.position.allFinite() || !g.velocity.allFinite() || !g.spin.allFinite() ||
+        !(g.diameter > 0) || !std::isfinite(g.diameter))
+      throw SimulationError("checkpoint: grain " + std::to_string(i) +
+                            " has a non-finite position, velocity or spin, or a bad diameter");
+  }
+  return start;
+}
+
+}  // namespace
+
+// Built as a run from the checkpoint's grains (masses, coefficients, the neighbour list's
+// geometry as in the run that saved it), then the saved state is put over it.
+Simulation::Simulation(Scene scene, const SimulationState& resume_from)
+    : Simulation(resume_scene(scene, resume_from)) {
+  scene_ = std::move(scene);
+  restore(resume_from);
+  resumed_ = true;
+}
+
+SimulationState Simulation::checkpoint() const {
+  const GrainArrays& g = grains_;
+  const Impl& m = *impl_;
+  const std::size_t n = g.size();
+  SimulationState s;
+  s.scene = scene_fingerprint(scene_);
+  s.step = step_;
+  s.threads = scene_.threads;
+  s.x = g.x, s.y = g.y, s.z = g.z;
+  s.vx = g.vx, s.vy = g.vy, s.vz = g.vz;
+  s.wx = g.wx, s.wy = g.wy, s.wz = g.wz;
+  s.diameter.resize(n);
+  for (std::size_t i = 0; i < n; ++i) s.diameter[i] = 2 * g.radius[i];  // exact: radius = d / 2
+  s.fx = g.fx, s.fy = g.fy, s.fz = g.fz;
+  s.tx = g.tx, s.ty = g.ty, s.tz = g.tz;
+  s.dissipative_normal_x = m.dnx, s.dissipative_normal_y = m.dny, s.dissipative_normal_z = m.dnz;
+  s.tangential_x = m.ftx, s.tangential_y = m.fty, s.tangential_z = m.ftz;
+  const auto xb = m.neighbors.x_at_build(), yb = m.neighbors.y_at_build(),
+             zb = m.neighbors.z_at_build();
+  s.x_at_build.assign(xb.begin(), xb.end());
+  s.y_at_build.assign(yb.begin(), yb.end());
+  s.z_at_build.assign(zb.begin(), zb.end());
+  s.neighbor_builds = m.neighbors.builds();
+  const auto offsets = m.neighbors.offsets();
+  const auto partners = m.neighbors.partners();
+  s.neighbor_pairs = partners.size();
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
+      const Vec3& xi = m.pair_springs[k];
+      if (is_positive_zero(xi)) continue;
+      s.spring_i.push_back(i);
+      s.spring_j.push_back(partners[k]);
+      s.spring_x.push_back(xi.x());
+      s.spring_y.push_back(xi.y());
+      s.spring_z.push_back(xi.z());
+    }
+  s.wall_spring_x.resize(n * kWallCount);
+  s.wall_spring_y.resize(n * kWallCount);
+  s.wall_spring_z.resize(n * kWallCount);
+  for (std::size_t k = 0; k < n * kWallCount; ++k) {
+    s.wall_spring_x[k] = m.wall_springs[k].x();
+    s.wall_spring_y[k] = m.wall_springs[k].y();
+    s.wall_spring_z[k] = m.wall_springs[k].z();
+  }
+  s.gravity_work = m.gravity_work;
+  s.elastic = m.elastic;
+  s.spring_energy = m.spring_energy;
+  s.tangential_losses = m.tangential_losses;
+  s.dissipated_normal_damping = m.dissipated.normal_damping;
+  s.dissipated_tangential_damping = m.dissipated.tangential_damping;
+  s.dissipated_sliding = m.dissipated.sliding;
+  s.initial_mechanical = m.initial_mechanical;
+  s.contacts = m.contacts;
+  return s;
+}
+
+void Simulation::restore(const SimulationState& s) {
+  GrainArrays& g = grains_;
+  Impl& m = *impl_;
+  const std::size_t n = g.size();  // = s.grain_count(), checked by resume_scene()
+  g.x = s.x, g.y = s.y, g.z = s.z;
+  g.vx = s.vx, g.vy = s.vy, g.vz = s.vz;
+  g.wx = s.wx, g.wy = s.wy, g.wz = s.wz;
+  g.fx = s.fx, g.fy = s.fy, g.fz = s.fz;
+  g.tx = s.tx, g.ty = s.ty, g.tz = s.tz;
+  m.dnx = s.dissipative_normal_x, m.dny = s.dissipative_normal_y, m.dnz = s.dissipative_normal_z;
+  m.ftx = s.tangential_x, m.fty = s.tangential_y, m.ftz = s.tangential_z;
+
+  // The list of the run that saved the state, rebuilt from the positions it was built from.
+  GrainArrays at_build = g;
+  at_build.x = s.x_at_build, at_build.y = s.y_at_build, at_build.z = s.z_at_build;
+  m.neighbors.restore(at_build, s.neighbor_builds);
+  const auto offsets = m.neighbors.offsets();
+  const auto partners = m.neighbors.partners();
+  if (partners.size() != s.neighbor_pairs)
+    throw SimulationError("checkpoint: the neighbour list rebuilt from it has " +
+                          std::to_string(partners.size()) + " pairs, the saved one had " +
+                          std::to_string(s.neighbor_pairs) +
+                          " (a checkpoint of another engine version?)");
+  m.pair_springs.assign(partners.size(), Vec3::Zero());
+  for (std::size_t p = 0; p < s.spring_i.size(); ++p) {
+    const std::uint32_t i = s.spring_i[p], j = s.spring_j[p];
+    const auto row_begin = partners.begin() + (i < n ? offsets[i] : 0);
+    const auto row_end = partners.begin() + (i < n ? offsets[i + 1] : 0);
+    const auto it = std::lower_bound(row_begin, row_end, j);
+    if (it == row_end || *it != j)
+      throw SimulationError("checkpoint: spring of grains " + std::to_string(i) + " and " +
+                            std::to_string(j) + ", a pair not in the neighbour list");
+    m.pair_springs[static_cast<std::size_t>(it - partners.begin())] =
+        Vec3(s.spring_x[p], s.spring_y[p], s.spring_z[p]);
+  }
+  for (std::size_t k = 0; k < n * kWallCount; ++k)
+    m.wall_springs[k] = Vec3(s.wall_spring_x[k], s.wall_spring_y[k], s.wall_spring_z[k]);
+
+  m.gravity_work = s.gravity_work;
+  m.elastic = s.elastic;
+  m.spring_energy = s.spring_energy;
+  m.tangential_losses = s.tangential_losses;
+  m.dissipated.normal_damping = s.dissipated_normal_damping;
+  m.dissipated.tangential_damping = s.dissipated_tangential_damping;
+  m.dissipated.sliding = s.dissipated_sliding;
+  m.initial_mechanical = s.initial_mechanical;
+  m.contacts = s.contacts;
+  m.deepest_overlap = 0;  // only read right after a force evaluation
+  step_ = s.step;
 }
 
 }  // namespace dem

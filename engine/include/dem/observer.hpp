@@ -52,6 +52,15 @@ class Observer {
   virtual ~Observer() = default;
   // Called once before the first step, with the sample of the start state.
   virtual void on_start(const Simulation& sim, const Sample& first) { on_sample(sim, first); }
+  // Called instead of on_start when the simulation was resumed from a checkpoint, with the
+  // sample of the resumed state. Not a sample of the series: the run that saved the checkpoint
+  // already gave the observers every sample up to its step, and the next on_sample is at the
+  // next sampling step, as in the uninterrupted run.
+  virtual void on_resume(const Simulation&, const Sample&) {}
+  // Called just before the run writes a checkpoint at the current step: an observer that
+  // buffers makes durable what it holds, so that whatever resumes from the checkpoint finds
+  // every sample up to its step (the result writer flushes).
+  virtual void on_checkpoint(const Simulation&) {}
   virtual void on_sample(const Simulation& sim, const Sample& sample) = 0;
   // Called once at the end, whatever ended the run; the state is the last one computed.
   virtual void on_finish(const Simulation&, const RunOutcome&) {}

@@ -1,0 +1,148 @@
+// Scene fingerprints and state checksums of checkpoints (dem/checkpoint.hpp). Saving and
+// restoring the state itself needs the simulation's internals: simulation.cpp.
+#include "dem/checkpoint.hpp"
+
+#include <cstring>
+#include <numbers>
+#include <sstream>
+#include <type_traits>
+
+namespace dem {
+namespace {
+
+// FNV-1a, 64 bits: simple, stable across platforms and versions (std::hash is neither).
+class Fnv1a {
+ public:
+  void bytes(const void* data, std::size_t size) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < size; ++i) {
+      hash_ ^= p[i];
+      hash_ *= 0x100000001b3ull;
+    }
+  }
+  // Numbers by their bit patterns: two scenes are the same case only if every double is.
+  template <typename T>
+    requires std::is_arithmetic_v<T>
+  void add(T value) {
+    bytes(&value, sizeof value);
+  }
+  template <typename T>
+  void add(const std::vector<T>& values) {
+    add(static_cast<std::uint64_t>(values.size()));
+    if (!values.empty()) bytes(values.data(), values.size() * sizeof(T));
+  }
+  void add(const Vec3& v) {
+    add(v.x());
+    add(v.y());
+    add(v.z());
+  }
+  void add(const MaterialPair& m) {
+    add(m.k_n);
+    add(m.k_t);
+    add(m.mu);
+    add(m.gamma_n_coefficient);
+    add(m.gamma_t_coefficient);
+    add(m.damping_mass_exponent);
+    add(static_cast<int>(m.tangential));
+    add(static_cast<int>(m.clip_attractive_normal));
+  }
+  std::uint64_t value() const { return hash_; }
+
+ private:
+  std::uint64_t hash_ = 0xcbf29ce484222325ull;
+};
+
+std::uint64_t grain_count_of(const Scene& scene) {
+  return scene.initial_grains.empty() ? scene.grain_count : scene.initial_grains.size();
+}
+
+}  // namespace
+
+SceneFingerprint scene_fingerprint(const Scene& scene) {
+  Fnv1a h;
+  h.add(std::uint32_t{SimulationState::kFormatVersion});
+  h.add(scene.length);
+  h.add(scene.width);
+  h.add(scene.inclination);
+  h.add(scene.gravity);
+  h.add(static_cast<int>(scene.base));
+  h.add(static_cast<int>(scene.side_walls));
+  h.add(grain_count_of(scene));
+  h.add(scene.polydispersity);
+  h.add(scene.initial_packing_fraction);
+  h.add(static_cast<std::uint64_t>(scene.initial_grains.size()));
+  for (const GrainInit& g : scene.initial_grains) {
+    h.add(g.position);
+    h.add(g.velocity);
+    h.add(g.spin);
+    h.add(g.diameter);
+  }
+  h.add(scene.grain_grain);
+  h.add(scene.grain_wall);
+  h.add(scene.dt);
+  h.add(scene.seed);
+  h.add(scene.neighbor_skin);
+  h.add(scene.max_overlap_fraction);
+  SceneFingerprint f;
+  f.hash = h.value();
+  f.grain_count = grain_count_of(scene);
+  f.dt = scene.dt;
+  f.length = scene.length;
+  f.width = scene.width;
+  f.inclination = scene.inclination;
+  return f;
+}
+
+std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& scene) {
+  const SceneFingerprint now = scene_fingerprint(scene);
+  if (saved.hash == now.hash) return {};
+  std::ostringstream why;
+  why.precision(17);
+  const auto field = [&](const char* name, auto a, auto b) {
+    if (a != b) why << name << " " << a << " in the checkpoint, " << b << " in this scene; ";
+  };
+  field("grain count", saved.grain_count, now.grain_count);
+  field("dt", saved.dt, now.dt);
+  field("length", saved.length, now.length);
+  field("width", saved.width, now.width);
+  field("inclination (deg)", saved.inclination * 180 / std::numbers::pi,
+        now.inclination * 180 / std::numbers::pi);
+  why << "the checkpoint is of another case (scene fingerprint " << std::hex << saved.hash
+      << ", this scene's " << now.hash << std::dec
+      << ": geometry, gravity, walls, grains, start state, materials, dt, seed, skin or overlap "
+         "limit differ)";
+  return why.str();
+}
+
+std::uint64_t state_checksum(const SimulationState& s) {
+  Fnv1a h;
+  h.add(s.format_version);
+  h.add(s.scene.hash);
+  h.add(s.scene.grain_count);
+  h.add(s.scene.dt);
+  h.add(s.scene.length);
+  h.add(s.scene.width);
+  h.add(s.scene.inclination);
+  h.add(s.step);
+  h.add(s.threads);
+  for (const auto* v : {&s.x, &s.y, &s.z, &s.vx, &s.vy, &s.vz, &s.wx, &s.wy, &s.wz,
+                        &s.diameter, &s.fx, &s.fy, &s.fz, &s.tx, &s.ty, &s.tz,
+                        &s.dissipative_normal_x, &s.dissipative_normal_y,
+                        &s.dissipative_normal_z, &s.tangential_x, &s.tangential_y,
+                        &s.tangential_z, &s.x_at_build, &s.y_at_build, &s.z_at_build,
+                        &s.spring_x, &s.spring_y, &s.spring_z, &s.wall_spring_x,
+                        &s.wall_spring_y, &s.wall_spring_z})
+    h.add(*v);
+  h.add(s.neighbor_builds);
+  h.add(s.neighbor_pairs);
+  h.add(s.spring_i);
+  h.add(s.spring_j);
+  for (double v : {s.gravity_work, s.elastic, s.spring_energy, s.tangential_losses,
+                   s.dissipated_normal_damping, s.dissipated_tangential_damping,
+                   s.dissipated_sliding, s.initial_mechanical})
+    h.add(v);
+  h.add(s.contacts);
+  return h.value();
+}
+
+}  // namespace dem
