@@ -2,7 +2,9 @@
 
 #include <H5Cpp.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <numbers>
 #include <vector>
 
@@ -62,6 +64,34 @@ class Series {
     write_string_attribute(dataset_, "units", units);
   }
 
+  // Opens an existing series (of a result file being resumed), with the rows it holds.
+  Series(H5::Group& group, const char* name, const H5::PredType& type, hsize_t width)
+      : dataset_(group.openDataSet(name)), type_(type), width_(width) {
+    hsize_t dims[2] = {0, 0};
+    H5::DataSpace space = dataset_.getSpace();
+    if (space.getSimpleExtentNdims() != (width_ == 1 ? 1 : 2))
+      throw ResultFileError(std::string("dataset ") + name + " has an unexpected shape");
+    space.getSimpleExtentDims(dims);
+    rows_ = dims[0];
+  }
+
+  hsize_t rows() const { return rows_; }
+
+  // Keeps the first `rows` rows (H5Dset_extent shrinks a chunked dataset).
+  void truncate(hsize_t rows) {
+    if (rows >= rows_) return;
+    const hsize_t new_dims[2] = {rows, width_};
+    dataset_.extend(new_dims);
+    rows_ = rows;
+  }
+
+  template <typename T>
+  std::vector<T> read_all() {
+    std::vector<T> values(rows_ * width_);
+    if (!values.empty()) dataset_.read(values.data(), type_);
+    return values;
+  }
+
   // Appends rows (row-major, width_ values each) after the rows already on disk.
   void append(const void* rows, hsize_t row_count) {
     if (row_count == 0) return;
@@ -100,8 +130,8 @@ const char* run_end_name(RunEnd end) {
 }
 
 struct ResultWriter::Impl {
-  Impl(const std::string& path, ResultMetadata m)
-      : metadata(std::move(m)), file(path, H5F_ACC_TRUNC) {}
+  Impl(const std::string& path, ResultMetadata m, unsigned flags = H5F_ACC_TRUNC)
+      : metadata(std::move(m)), file(path, flags) {}
 
   ResultMetadata metadata;
   H5::H5File file;
@@ -212,6 +242,70 @@ ResultWriter::ResultWriter(const std::string& path, ResultMetadata metadata)
   }
 }
 
+ResultWriter::ResultWriter(const std::string& path, ResultMetadata metadata, ResumeAt resume) {
+  H5::Exception::dontPrint();
+  if (metadata.flush_every == 0) metadata.flush_every = 1;
+  const std::string where = "cannot resume result file " + path + ": ";
+  try {
+    impl_ = std::make_unique<Impl>(path, std::move(metadata), H5F_ACC_RDWR);
+    Impl& m = *impl_;
+    H5::Group timeseries = m.file.openGroup("timeseries");
+    m.time = std::make_unique<Series>(timeseries, "time", H5::PredType::NATIVE_DOUBLE, 1);
+    m.step = std::make_unique<Series>(timeseries, "step", H5::PredType::NATIVE_UINT64, 1);
+    m.mean_velocity =
+        std::make_unique<Series>(timeseries, "mean_velocity", H5::PredType::NATIVE_DOUBLE, 3);
+    m.kinetic_energy =
+        std::make_unique<Series>(timeseries, "kinetic_energy", H5::PredType::NATIVE_DOUBLE, 1);
+    m.steps_per_second =
+        std::make_unique<Series>(timeseries, "steps_per_second", H5::PredType::NATIVE_DOUBLE, 1);
+    H5::Group energy = m.file.openGroup("energy");
+    for (const EnergyField& field : kEnergyFields)
+      m.energy_series.push_back(
+          std::make_unique<Series>(energy, field.name, H5::PredType::NATIVE_DOUBLE, 1));
+    std::vector<Series*> all = {m.time.get(), m.step.get(), m.mean_velocity.get(),
+                                m.kinetic_energy.get(), m.steps_per_second.get()};
+    for (auto& e : m.energy_series) all.push_back(e.get());
+
+    // Rows on disk in every series (a crash between two appends leaves some columns longer),
+    // then those of them up to the checkpoint's step.
+    hsize_t rows = m.step->rows();
+    for (Series* s : all) rows = std::min(rows, s->rows());
+    const std::vector<std::uint64_t> steps = m.step->read_all<std::uint64_t>();
+    hsize_t keep = 0;
+    while (keep < rows && steps[keep] <= resume.checkpoint_step) ++keep;
+
+    // Samples are at every multiple of steps_per_sample: the file must hold all of those up to
+    // the checkpoint's step, or the resumed series would have a hole.
+    if (!m.file.nameExists("scene"))
+      throw ResultFileError(where + "no /scene group (the run never started?)");
+    H5::Group scene = m.file.openGroup("scene");
+    double dt = 0, sample_interval = 0;
+    scene.openAttribute("dt").read(H5::PredType::NATIVE_DOUBLE, &dt);
+    scene.openAttribute("sample_interval").read(H5::PredType::NATIVE_DOUBLE, &sample_interval);
+    // As Simulation::steps_per_sample().
+    const std::uint64_t per_sample =
+        std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(sample_interval / dt)));
+    const std::uint64_t expected = resume.checkpoint_step / per_sample + 1;
+    if (keep != expected)
+      throw ResultFileError(where + "it holds " + std::to_string(keep) +
+                            " samples up to step " + std::to_string(resume.checkpoint_step) +
+                            ", a run sampled every " + std::to_string(per_sample) +
+                            " steps has " + std::to_string(expected));
+    for (Series* s : all) s->truncate(keep);
+    m.written = keep;
+
+    if (m.file.nameExists("grains")) {
+      H5::Group grains = m.file.openGroup("grains");
+      if (grains.nameExists("final")) grains.unlink("final");
+    }
+    write_string_attribute(m.file, "end", "running");
+    write_string_attribute(m.file, "error", "");
+    m.file.flush(H5F_SCOPE_GLOBAL);
+  } catch (const H5::Exception& e) {
+    throw ResultFileError(where + describe(e));
+  }
+}
+
 ResultWriter::~ResultWriter() = default;
 
 void ResultWriter::on_start(const Simulation& sim, const Sample& first) {
@@ -242,6 +336,10 @@ void ResultWriter::on_sample(const Simulation&, const Sample& sample) {
     impl_->buffer(sample);
     if (impl_->pending_time.size() >= impl_->metadata.flush_every) impl_->flush();
   });
+}
+
+void ResultWriter::on_checkpoint(const Simulation&) {
+  impl_->guarded([&] { impl_->flush(); });
 }
 
 void ResultWriter::on_finish(const Simulation& sim, const RunOutcome& outcome) {

@@ -37,12 +37,31 @@ class ResultFileError : public std::runtime_error {
 class ResultWriter final : public Observer {
  public:
   ResultWriter(const std::string& path, ResultMetadata metadata);
+
+  // Reopens the result file of a run being resumed from a checkpoint saved at checkpoint_step:
+  // drops the samples after that step (written after the checkpoint, before the crash), removes
+  // /grains/final and sets `end` back to "running"; the resumed run's samples are appended
+  // (Simulation::run calls on_resume, not on_start, so /scene and /grains/initial stay). The
+  // finished file has the same datasets and values as an uninterrupted run's, but for the
+  // wall-clock steps_per_second. The attributes case and code_version stay those of the first
+  // run (metadata gives flush_every and write_grain_states only). Throws ResultFileError if
+  // the file cannot be opened read-write or does not hold every sample up to checkpoint_step
+  // (the run checkpoints after on_checkpoint, which flushes, so a file it wrote always does).
+  struct ResumeAt {
+    std::uint64_t checkpoint_step = 0;
+  };
+  ResultWriter(const std::string& path, ResultMetadata metadata, ResumeAt resume);
+  static std::unique_ptr<ResultWriter> resume(const std::string& path, ResultMetadata metadata,
+                                              std::uint64_t checkpoint_step) {
+    return std::make_unique<ResultWriter>(path, std::move(metadata), ResumeAt{checkpoint_step});
+  }
   ~ResultWriter() override;
   ResultWriter(const ResultWriter&) = delete;
   ResultWriter& operator=(const ResultWriter&) = delete;
 
   void on_start(const Simulation& sim, const Sample& first) override;
   void on_sample(const Simulation& sim, const Sample& sample) override;
+  void on_checkpoint(const Simulation& sim) override;  // flushes the buffered samples
   void on_finish(const Simulation& sim, const RunOutcome& outcome) override;
 
   std::uint64_t samples_written() const;
