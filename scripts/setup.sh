@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Idempotent set-up for a fresh Debian 12 machine: installs the build and runtime
 # dependencies from Debian's packages only. Safe to run again; it installs only what is missing.
+#   scripts/setup.sh           what building, running and testing need
+#   scripts/setup.sh --bench   also the peer codes the benchmarks compare against (LAMMPS,
+#                              LIGGGHTS) and the profilers
 set -euo pipefail
 
 packages=(
@@ -11,6 +14,10 @@ packages=(
   libsqlite3-dev libssl-dev openssl
   python3-h5py python3-numpy python3-matplotlib
 )
+
+if [[ "${1:-}" == "--bench" ]]; then
+  packages+=(lammps liggghts valgrind hyperfine)
+fi
 
 missing=()
 for p in "${packages[@]}"; do
