@@ -35,6 +35,10 @@ int main(int argc, char** argv) {
   app.add_option("--max-result-mib", max_result_mib,
                  "largest estimated result file accepted, MiB (0: no limit)")
       ->capture_default_str();
+  app.add_option("--checkpoint-steps", options.checkpoint_every_steps,
+                 "steps between checkpoints of a running job (0: none; one is also written "
+                 "when a shutdown stops it)")
+      ->capture_default_str();
   std::filesystem::path token_file;
   app.add_option("--token-file", token_file,
                  "file holding the bearer token every client must send (first line)")

@@ -6,6 +6,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "dem/io/checkpoint_file.hpp"
 #include "dem/io/result_writer.hpp"
 #include "dem/service/sha256.hpp"
 #include "dem/simulation.hpp"
@@ -72,6 +73,7 @@ struct JobManager::Record {
   dem::Scene scene;
   std::string case_json;
   std::filesystem::path result;
+  std::filesystem::path checkpoint;
   std::vector<JobEvent> events;  // event k has sequence sequence_base_ + k + 1
   bool cancel_requested = false;
 };
@@ -105,6 +107,7 @@ void JobManager::recover() {
     const std::string& name = record->job.name();
     const std::string id = job_id(name);
     record->result = options_.data_dir / "jobs" / id / "result.h5";
+    record->checkpoint = options_.data_dir / "jobs" / id / "checkpoint.h5";
     record->case_json = case_to_json(record->job.case_());
     jobs_.emplace(name, record);
     order_.push_back(name);
@@ -123,10 +126,11 @@ void JobManager::recover() {
                    std::string("no longer accepted by this server: ") + e.what());
       continue;
     }
-    // A job that was running starts again from the beginning; its result file is rewritten.
-    spdlog::info("{}: taken over from an earlier server ({})", name,
-                 dem::v1::JobState_Name(state));
-    record->job.clear_progress();
+    // A job that was running goes on from its last checkpoint (run() finds it), or starts again
+    // from the beginning if it has none.
+    spdlog::info("{}: taken over from an earlier server ({}{})", name,
+                 dem::v1::JobState_Name(state),
+                 std::filesystem::exists(record->checkpoint) ? ", has a checkpoint" : "");
     change_state(*record, dem::v1::QUEUED);
     executor_->post(id, [this, record](std::stop_token stop) { run(record, stop); });
   }
@@ -235,19 +239,35 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
   JobState end_state = dem::v1::FAILED;
   std::string error;
   try {
-    dem::Simulation simulation(record->scene);
-    dem::io::ResultWriter writer(record->result.string(),
-                                 {.case_json = record->case_json,
-                                  .code_version = options_.code_version});
-    JobStreamObserver stream([this, &record](const dem::Sample& s) {
-      JobEvent event;
-      to_proto(s, *event.mutable_sample());
-      std::lock_guard lock(mutex_);
-      *record->job.mutable_progress() = event.sample();
-      publish(*record, std::move(event));
-    });
-    dem::Observer* const observers[] = {&writer, &stream};
-    const dem::RunOutcome outcome = simulation.run(observers, stop);
+    const dem::io::ResultMetadata metadata{.case_json = record->case_json,
+                                           .code_version = options_.code_version};
+    // Resume from the last checkpoint when there is one that fits; otherwise from the start.
+    std::unique_ptr<dem::Simulation> simulation;
+    std::unique_ptr<dem::io::ResultWriter> writer;
+    if (std::filesystem::exists(record->checkpoint)) {
+      try {
+        const dem::SimulationState state = dem::io::read_checkpoint_file(record->checkpoint);
+        simulation = std::make_unique<dem::Simulation>(record->scene, state);
+        writer = dem::io::ResultWriter::resume(record->result.string(), metadata, state.step);
+        spdlog::info("{}: resumed from its checkpoint at step {} (t = {})", record->job.name(),
+                     state.step, simulation->time());
+      } catch (const std::exception& e) {
+        spdlog::warn("{}: cannot resume from {} ({}); starting again from the beginning",
+                     record->job.name(), record->checkpoint.string(), e.what());
+        simulation.reset();
+        writer.reset();
+      }
+    }
+    if (!simulation) {
+      simulation = std::make_unique<dem::Simulation>(record->scene);
+      writer = std::make_unique<dem::io::ResultWriter>(record->result.string(), metadata);
+    }
+    dem::io::CheckpointFileSink checkpoints(record->checkpoint);
+    dem::Observer* const observers[] = {writer.get(), &stream};
+    const dem::RunOutcome outcome = simulation->run(observers, stop, &checkpoints,
+                                                    options_.checkpoint_every_steps);
+    if (!checkpoints.error().empty())
+      spdlog::warn("{}: last checkpoint failed: {}", record->job.name(), checkpoints.error());
     switch (outcome.end) {
       case dem::RunEnd::kDuration: end_state = dem::v1::SUCCEEDED; break;
       case dem::RunEnd::kCancelled: end_state = dem::v1::CANCELLED; break;
@@ -256,9 +276,9 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
         error = outcome.message;
         break;
     }
-    if (!writer.error().empty()) {
+    if (!writer->error().empty()) {
       end_state = dem::v1::FAILED;
-      error = (error.empty() ? "" : error + "; ") + "writing the result file: " + writer.error();
+      error = (error.empty() ? "" : error + "; ") + "writing the result file: " + writer->error();
     }
   } catch (const std::exception& e) {
     end_state = dem::v1::FAILED;
@@ -273,6 +293,9 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
                  record->job.progress().time());
     return;
   }
+  // An ended job is never resumed: its checkpoint would only take space.
+  std::error_code ec;
+  std::filesystem::remove(record->checkpoint, ec);
   change_state(*record, end_state, error);
 }
 

@@ -44,7 +44,8 @@ Server::Server(ServerOptions options) : options_(std::move(options)) {
       JobManagerOptions{.data_dir = options_.data_dir,
                         .limits = options_.limits,
                         .max_queued = options_.max_queued,
-                        .code_version = code_version()},
+                        .code_version = code_version(),
+                        .checkpoint_every_steps = options_.checkpoint_every_steps},
       std::make_unique<LocalExecutor>(options_.slots));
   const bool tls = !options_.tls_cert.empty() || !options_.tls_key.empty();
   if (tls && (options_.tls_cert.empty() || options_.tls_key.empty()))

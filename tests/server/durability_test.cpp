@@ -72,7 +72,7 @@ TEST(Durability, KilledServerRestartedOnItsFolderFinishesEveryJobAndKeepsFinishe
   std::string finished, running, queued;
   std::string finished_sha;
   {
-    DemdProcess demd({"--slots", "1"}, folder);
+    DemdProcess demd({"--slots", "1", "--checkpoint-steps", "5000"}, folder);
     auto stub = demd.stub();
     finished = submit(*stub, quick);
     ASSERT_EQ(wait_for_end(*stub, finished).state(), dem::v1::SUCCEEDED);
@@ -80,20 +80,23 @@ TEST(Durability, KilledServerRestartedOnItsFolderFinishesEveryJobAndKeepsFinishe
     EXPECT_EQ(finished_sha.size(), 64u);
     running = submit(*stub, longer);
     queued = submit(*stub, quick);
-    // Kill it in the middle of the run of `running`, with `queued` waiting.
-    for (int i = 0; i < 400 && get(*stub, running).progress().time() <= 0; ++i)
+    // Kill it in the middle of the run of `running`, after its first checkpoints (every 5000
+    // steps, t = 0.5), with `queued` waiting.
+    for (int i = 0; i < 2000 && get(*stub, running).progress().time() < 1.2; ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     ASSERT_EQ(get(*stub, running).state(), dem::v1::RUNNING);
     ASSERT_EQ(get(*stub, queued).state(), dem::v1::QUEUED);
     demd.stop(SIGKILL);
   }
-  DemdProcess demd({"--slots", "1"}, folder);
+  DemdProcess demd({"--slots", "1", "--checkpoint-steps", "5000"}, folder);
   auto stub = demd.stub();
   const Job f = get(*stub, finished);
   EXPECT_EQ(f.state(), dem::v1::SUCCEEDED);
   EXPECT_EQ(service::sha256_file(result_of(folder, finished)), finished_sha);
   EXPECT_EQ(wait_for_end(*stub, running).state(), dem::v1::SUCCEEDED) << demd.log();
   EXPECT_EQ(wait_for_end(*stub, queued).state(), dem::v1::SUCCEEDED);
+  EXPECT_NE(demd.log().find(running + ": resumed from its checkpoint"), std::string::npos)
+      << demd.log();
 
   // The interrupted run gives what an uninterrupted one gives, bit for bit.
   const std::string again = submit(*stub, longer);
@@ -102,6 +105,13 @@ TEST(Durability, KilledServerRestartedOnItsFolderFinishesEveryJobAndKeepsFinishe
             read_doubles(result_of(folder, again), "/timeseries/mean_velocity"));
   EXPECT_EQ(read_doubles(result_of(folder, running), "/grains/final"),
             read_doubles(result_of(folder, again), "/grains/final"));
+  EXPECT_EQ(read_doubles(result_of(folder, running), "/timeseries/time"),
+            read_doubles(result_of(folder, again), "/timeseries/time"));
+  EXPECT_EQ(read_doubles(result_of(folder, running), "/energy/residual"),
+            read_doubles(result_of(folder, again), "/energy/residual"));
+  // A finished job keeps no checkpoint.
+  EXPECT_FALSE(std::filesystem::exists(result_of(folder, running).parent_path() /
+                                       "checkpoint.h5"));
   demd.stop();
   std::filesystem::remove_all(folder);
 }
@@ -115,14 +125,19 @@ TEST(Durability, SigtermLeavesRunningJobsToTheNextServer) {
     DemdProcess demd({}, folder);
     auto stub = demd.stub();
     running = submit(*stub, longer);
-    for (int i = 0; i < 400 && get(*stub, running).progress().time() <= 0; ++i)
+    for (int i = 0; i < 2000 && get(*stub, running).progress().time() < 0.3; ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     const int status = demd.stop(SIGTERM);
     EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+    // The shutdown checkpointed the run where it stopped.
+    EXPECT_TRUE(std::filesystem::exists(result_of(folder, running).parent_path() /
+                                        "checkpoint.h5"));
   }
   DemdProcess demd({}, folder);
   auto stub = demd.stub();
   EXPECT_EQ(wait_for_end(*stub, running).state(), dem::v1::SUCCEEDED);
+  EXPECT_NE(demd.log().find(running + ": resumed from its checkpoint"), std::string::npos)
+      << demd.log();
   demd.stop();
   std::filesystem::remove_all(folder);
 }

@@ -43,6 +43,9 @@ struct JobManagerOptions {
   CaseLimits limits;
   std::size_t max_queued = 0;  // jobs waiting beyond the running ones; 0: no limit
   std::string code_version;
+  // A running job writes a checkpoint (data_dir/jobs/{id}/checkpoint.h5) this often, in steps
+  // (rounded up to a sampling step), and when a shutdown stops it; 0: never.
+  std::uint64_t checkpoint_every_steps = 50'000;
 };
 
 class JobManager {

@@ -27,6 +27,7 @@ struct ServerOptions {
   bool allow_plaintext_remote = false;
   bool reflection = false;  // gRPC server reflection (schema only; not token-checked)
   std::size_t max_request_bytes = 64 << 20;  // a case with 40,000 grains is about 4 MB
+  std::uint64_t checkpoint_every_steps = 50'000;
 };
 
 // True for 127.0.0.0/8, [::1], localhost, and unix sockets.
