@@ -263,6 +263,13 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
       writer = std::make_unique<dem::io::ResultWriter>(record->result.string(), metadata);
     }
     dem::io::CheckpointFileSink checkpoints(record->checkpoint);
+    JobStreamObserver stream([this, &record](const dem::Sample& s) {
+      JobEvent event;
+      to_proto(s, *event.mutable_sample());
+      std::lock_guard lock(mutex_);
+      *record->job.mutable_progress() = event.sample();
+      publish(*record, std::move(event));
+    });
     dem::Observer* const observers[] = {writer.get(), &stream};
     const dem::RunOutcome outcome = simulation->run(observers, stop, &checkpoints,
                                                     options_.checkpoint_every_steps);
