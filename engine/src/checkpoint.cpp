@@ -97,7 +97,7 @@ std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& sce
   const SceneFingerprint now = scene_fingerprint(scene);
   if (saved.hash == now.hash) return {};
   std::ostringstream why;
-  why.precision(17);
+  why.precision(12);  // enough to tell them apart, short enough to read
   const auto field = [&](const char* name, auto a, auto b) {
     if (a != b) why << name << " " << a << " in the checkpoint, " << b << " in this scene; ";
   };

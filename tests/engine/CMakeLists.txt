@@ -14,3 +14,9 @@ target_link_libraries(engine_physics_tests PRIVATE dem_engine GTest::gtest_main)
 gtest_discover_tests(engine_physics_tests PROPERTIES LABELS physics TIMEOUT 300 DISCOVERY_TIMEOUT 60)
 
 add_custom_target(engine_tests DEPENDS engine_unit_tests engine_physics_tests)
+
+# Checkpoint and resume, bit for bit, through the HDF5 checkpoint file (hence dem_io).
+add_executable(engine_checkpoint_tests checkpoint_test.cpp)
+target_link_libraries(engine_checkpoint_tests PRIVATE dem_engine dem_io GTest::gtest_main)
+gtest_discover_tests(engine_checkpoint_tests PROPERTIES LABELS physics TIMEOUT 300 DISCOVERY_TIMEOUT 60)
+add_dependencies(engine_tests engine_checkpoint_tests)

@@ -1,1 +1,11 @@
-# tests/io: filled in by its owner
+# engine/io: checkpoint files and the result writer (label `unit`, a few seconds).
+add_executable(io_tests checkpoint_file_test.cpp result_writer_resume_test.cpp)
+target_link_libraries(io_tests PRIVATE dem_io dem_engine GTest::gtest_main)
+if(TARGET hdf5::hdf5_cpp)
+  target_link_libraries(io_tests PRIVATE hdf5::hdf5_cpp hdf5::hdf5)
+else()
+  target_include_directories(io_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+  target_link_libraries(io_tests PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+  target_compile_definitions(io_tests PRIVATE ${HDF5_DEFINITIONS})
+endif()
+gtest_discover_tests(io_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,342 @@
+// Checkpoints: a run stopped, saved to an HDF5 checkpoint file, destroyed, resumed from the
+// file and run to the end computes exactly the doubles of the uninterrupted run (every value of
+// the final state compared bit for bit, and every sample), whether it resumes from the
+// checkpoint written when it stopped or from an earlier periodic one (a kill -9 between two
+// checkpoints). Also: checkpoints do not perturb the run that writes them, and a checkpoint
+// of another case is refused.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <stop_token>
+#include <unistd.h>
+#include <vector>
+
+#include "dem/checkpoint.hpp"
+#include "dem/io/checkpoint_file.hpp"
+#include "dem/simulation.hpp"
+#include "test_util.hpp"
+
+namespace dem {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A small flowing case: 300 grains dropped in a narrow channel at 30 degrees with the study's
+// frictional materials. In 8 time units the layer lands, piles and flows: hundreds of contacts
+// open and close and the neighbour list is rebuilt many times. 80000 steps.
+Scene flowing_scene() {
+  Scene s;
+  s.length = 8;
+  s.width = 6;
+  s.inclination = 30 * test::kPi / 180;
+  s.grain_count = 300;
+  s.seed = 7;
+  s.dt = 1e-4;
+  s.duration = 8.0;
+  s.sample_interval = 0.2;  // 2000 steps
+  return s;
+}
+
+// Every number of the state, compared by bytes (== would call +0 and -0 equal).
+void expect_bitwise_equal(const SimulationState& a, const SimulationState& b) {
+  EXPECT_EQ(a.step, b.step);
+  EXPECT_EQ(a.scene.hash, b.scene.hash);
+  EXPECT_EQ(a.neighbor_builds, b.neighbor_builds);
+  EXPECT_EQ(a.neighbor_pairs, b.neighbor_pairs);
+  EXPECT_EQ(a.contacts, b.contacts);
+  EXPECT_EQ(a.spring_i, b.spring_i);
+  EXPECT_EQ(a.spring_j, b.spring_j);
+  const auto same = [](const char* name, const std::vector<double>& u,
+                       const std::vector<double>& v) {
+    ASSERT_EQ(u.size(), v.size()) << name;
+    for (std::size_t i = 0; i < u.size(); ++i)
+      if (std::memcmp(&u[i], &v[i], sizeof(double)) != 0) {
+        ADD_FAILURE() << name << "[" << i << "]: " << u[i] << " != " << v[i];
+        return;
+      }
+  };
+#define SAME(field) same(#field, a.field, b.field)
+  SAME(x), SAME(y), SAME(z), SAME(vx), SAME(vy), SAME(vz), SAME(wx), SAME(wy), SAME(wz);
+  SAME(diameter), SAME(fx), SAME(fy), SAME(fz), SAME(tx), SAME(ty), SAME(tz);
+  SAME(dissipative_normal_x), SAME(dissipative_normal_y), SAME(dissipative_normal_z);
+  SAME(tangential_x), SAME(tangential_y), SAME(tangential_z);
+  SAME(x_at_build), SAME(y_at_build), SAME(z_at_build);
+  SAME(spring_x), SAME(spring_y), SAME(spring_z);
+  SAME(wall_spring_x), SAME(wall_spring_y), SAME(wall_spring_z);
+#undef SAME
+  const std::vector<double> sa = {a.gravity_work,
+                                  a.elastic,
+                                  a.spring_energy,
+                                  a.tangential_losses,
+                                  a.dissipated_normal_damping,
+                                  a.dissipated_tangential_damping,
+                                  a.dissipated_sliding,
+                                  a.initial_mechanical};
+  const std::vector<double> sb = {b.gravity_work,
+                                  b.elastic,
+                                  b.spring_energy,
+                                  b.tangential_losses,
+                                  b.dissipated_normal_damping,
+                                  b.dissipated_tangential_damping,
+                                  b.dissipated_sliding,
+                                  b.initial_mechanical};
+  same("audit accumulators", sa, sb);
+  EXPECT_EQ(state_checksum(a), state_checksum(b));
+}
+
+// Samples equal in every simulated number (steps_per_second is wall-clock).
+void expect_same_samples(const std::vector<Sample>& a, const std::vector<Sample>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    SCOPED_TRACE("sample " + std::to_string(k));
+    EXPECT_EQ(a[k].step, b[k].step);
+    const double u[] = {a[k].time,
+                        a[k].mean_velocity.x(),
+                        a[k].mean_velocity.y(),
+                        a[k].mean_velocity.z(),
+                        a[k].kinetic_energy,
+                        a[k].energy.gravity_work,
+                        a[k].energy.elastic,
+                        a[k].energy.dissipated_normal_damping,
+                        a[k].energy.dissipated_tangential_damping,
+                        a[k].energy.dissipated_sliding,
+                        a[k].energy.residual};
+    const double v[] = {b[k].time,
+                        b[k].mean_velocity.x(),
+                        b[k].mean_velocity.y(),
+                        b[k].mean_velocity.z(),
+                        b[k].kinetic_energy,
+                        b[k].energy.gravity_work,
+                        b[k].energy.elastic,
+                        b[k].energy.dissipated_normal_damping,
+                        b[k].energy.dissipated_tangential_damping,
+                        b[k].energy.dissipated_sliding,
+                        b[k].energy.residual};
+    EXPECT_EQ(std::memcmp(u, v, sizeof u), 0);
+  }
+}
+
+struct Recorder : Observer {
+  std::vector<Sample> samples;
+  int starts = 0, resumes = 0, checkpoints = 0;
+  std::uint64_t resumed_at = 0;
+  void on_start(const Simulation& sim, const Sample& first) override {
+    ++starts;
+    on_sample(sim, first);
+  }
+  void on_resume(const Simulation& sim, const Sample&) override {
+    ++resumes;
+    resumed_at = sim.step_count();
+  }
+  void on_checkpoint(const Simulation&) override { ++checkpoints; }
+  void on_sample(const Simulation&, const Sample& s) override { samples.push_back(s); }
+};
+
+// Requests a stop at the sample of a given step (the run then stops before the next step).
+struct StopAt : Observer {
+  std::stop_source source;
+  std::uint64_t step;
+  explicit StopAt(std::uint64_t s) : step(s) {}
+  void on_sample(const Simulation&, const Sample& s) override {
+    if (s.step == step) source.request_stop();
+  }
+};
+
+// Keeps every checkpoint it is given.
+struct KeepAll : CheckpointSink {
+  std::vector<SimulationState> states;
+  void write(const SimulationState& s) override { states.push_back(s); }
+};
+
+struct Reference {
+  std::vector<Sample> samples;
+  SimulationState final_state;
+  std::uint64_t rebuilds = 0;
+  std::size_t contacts = 0;
+};
+
+// The uninterrupted run, without any checkpoint.
+const Reference& reference() {
+  static const Reference r = [] {
+    Reference out;
+    Simulation sim(flowing_scene());
+    Recorder rec;
+    Observer* obs[] = {&rec};
+    EXPECT_EQ(sim.run(obs).end, RunEnd::kDuration);
+    out.samples = rec.samples;
+    out.final_state = sim.checkpoint();
+    out.rebuilds = sim.neighbor_rebuilds();
+    out.contacts = sim.contact_count();
+    return out;
+  }();
+  return r;
+}
+
+fs::path temp_path(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("dem_checkpoint_test_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  return dir / name;
+}
+
+// Resumes from a checkpoint file and runs to the end.
+struct Resumed {
+  std::vector<Sample> samples;
+  SimulationState final_state;
+  Recorder recorder;
+};
+Resumed resume_and_finish(const fs::path& file) {
+  Resumed r;
+  const SimulationState state = io::read_checkpoint_file(file);
+  Simulation sim(flowing_scene(), state);
+  EXPECT_TRUE(sim.resumed());
+  EXPECT_EQ(sim.step_count(), state.step);
+  Observer* obs[] = {&r.recorder};
+  EXPECT_EQ(sim.run(obs).end, RunEnd::kDuration);
+  r.samples = r.recorder.samples;
+  r.final_state = sim.checkpoint();
+  return r;
+}
+
+TEST(Checkpoint, TheCaseFlowsWithContactsAndRebuilds) {
+  const Reference& ref = reference();
+  test::report("neighbour_list_rebuilds", static_cast<double>(ref.rebuilds));
+  test::report("contacts_at_end", static_cast<double>(ref.contacts));
+  test::report("saved_pair_springs_at_end", static_cast<double>(ref.final_state.spring_i.size()));
+  test::report("mean_vx_at_end", ref.samples.back().mean_velocity.x());
+  EXPECT_GT(ref.rebuilds, 20u);
+  // A dilute, agitated flow at this holdup (H~ = 3.3): about a hundred contacts at a time, and
+  // many more opened and closed over the run.
+  EXPECT_GT(ref.contacts, 50u);
+  EXPECT_GT(ref.final_state.spring_i.size(), 50u);
+  EXPECT_GT(ref.samples.back().mean_velocity.x(), 0.1);
+  EXPECT_EQ(ref.samples.size(), 41u);
+}
+
+TEST(Checkpoint, StopCheckpointResumeIsBitwiseIdentical) {
+  const Reference& ref = reference();
+  const fs::path file = temp_path("stop.h5");
+  constexpr std::uint64_t kStopStep = 46000;
+  std::vector<Sample> before;
+  {
+    Simulation sim(flowing_scene());
+    Recorder rec;
+    StopAt stop(kStopStep);
+    io::CheckpointFileSink sink(file);
+    Observer* obs[] = {&rec, &stop};
+    const RunOutcome out = sim.run(obs, stop.source.get_token(), &sink, /*every=*/0);
+    EXPECT_EQ(out.end, RunEnd::kCancelled);
+    EXPECT_EQ(sim.step_count(), kStopStep);
+    EXPECT_EQ(sink.written(), 1u);  // the stop checkpoint only
+    EXPECT_EQ(sink.last_step(), kStopStep);
+    EXPECT_EQ(sink.error(), "");
+    EXPECT_EQ(rec.checkpoints, 1);
+    before = rec.samples;
+  }  // destroyed: nothing but the file goes on
+  Resumed r = resume_and_finish(file);
+  EXPECT_EQ(r.recorder.starts, 0);
+  EXPECT_EQ(r.recorder.resumes, 1);
+  EXPECT_EQ(r.recorder.resumed_at, kStopStep);
+  before.insert(before.end(), r.samples.begin(), r.samples.end());
+  expect_same_samples(before, ref.samples);
+  expect_bitwise_equal(r.final_state, ref.final_state);
+}
+
+TEST(Checkpoint, KillBetweenCheckpointsResumesFromThePeriodicOneBitwise) {
+  const Reference& ref = reference();
+  constexpr std::uint64_t kStopStep = 56000;
+  KeepAll kept;
+  std::vector<Sample> seen;
+  {
+    Simulation sim(flowing_scene());
+    Recorder rec;
+    StopAt stop(kStopStep);
+    Observer* obs[] = {&rec, &stop};
+    // 15000 steps rounds up to 16000, a multiple of the 2000 steps between samples.
+    EXPECT_EQ(sim.run(obs, stop.source.get_token(), &kept, 15000).end, RunEnd::kCancelled);
+    seen = rec.samples;
+  }
+  ASSERT_EQ(kept.states.size(), 4u);
+  EXPECT_EQ(kept.states[0].step, 16000u);
+  EXPECT_EQ(kept.states[1].step, 32000u);
+  EXPECT_EQ(kept.states[2].step, 48000u);
+  // A checkpoint full of contacts and springs.
+  test::report("contacts_at_checkpoint", static_cast<double>(kept.states[2].contacts));
+  test::report("pair_springs_at_checkpoint", static_cast<double>(kept.states[2].spring_i.size()));
+  EXPECT_GT(kept.states[2].contacts, 50u);
+  EXPECT_GT(kept.states[2].spring_i.size(), 50u);
+  EXPECT_EQ(kept.states[3].step, kStopStep);  // on the stop
+  // Writing checkpoints did not perturb the run: its samples are the reference's.
+  expect_same_samples(seen, std::vector<Sample>(ref.samples.begin(),
+                                                ref.samples.begin() + seen.size()));
+
+  // As after a kill -9 at step 56000: the last periodic checkpoint is on disk, the rest lost.
+  const fs::path file = temp_path("periodic.h5");
+  io::write_checkpoint_file(file, kept.states[2]);
+  Resumed r = resume_and_finish(file);
+  std::vector<Sample> all(ref.samples.begin(), ref.samples.begin() + 48000 / 2000 + 1);
+  all.insert(all.end(), r.samples.begin(), r.samples.end());
+  expect_same_samples(all, ref.samples);
+  expect_bitwise_equal(r.final_state, ref.final_state);
+}
+
+// A checkpoint between two samples (not where run() puts them, but the state is whole).
+TEST(Checkpoint, ResumeFromAnyStepIsBitwiseIdentical) {
+  const Reference& ref = reference();
+  const fs::path file = temp_path("any.h5");
+  {
+    Simulation sim(flowing_scene());
+    sim.step(34321);
+    io::write_checkpoint_file(file, sim.checkpoint());
+  }
+  Resumed r = resume_and_finish(file);
+  ASSERT_FALSE(r.samples.empty());
+  EXPECT_EQ(r.samples.front().step, 36000u);  // the next sampling step
+  expect_same_samples(r.samples, std::vector<Sample>(ref.samples.end() - r.samples.size(),
+                                                     ref.samples.end()));
+  expect_bitwise_equal(r.final_state, ref.final_state);
+}
+
+TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
+  Simulation sim(flowing_scene());
+  sim.step(10);
+  const SimulationState state = sim.checkpoint();
+  const auto refused = [&](Scene other, const std::string& part) {
+    try {
+      Simulation resumed(std::move(other), state);
+      ADD_FAILURE() << "accepted a checkpoint of another case (" << part << ")";
+    } catch (const SimulationError& e) {
+      std::cout << e.what() << "\n";
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+    }
+  };
+  Scene s = flowing_scene();
+  s.dt = 2e-4;
+  refused(s, "dt 0.0001 in the checkpoint, 0.0002 in this scene");
+  s = flowing_scene();
+  s.grain_count = 301;
+  refused(s, "grain count 300 in the checkpoint, 301 in this scene");
+  s = flowing_scene();
+  s.seed = 8;
+  refused(s, "another case");
+  s = flowing_scene();
+  s.grain_grain.mu = 0.5;
+  refused(s, "materials");
+  // Duration and sampling may change: a run can be resumed to go further.
+  s = flowing_scene();
+  s.duration = 5;
+  EXPECT_NO_THROW(Simulation(s, state));
+  // A state whose arrays do not fit is refused too.
+  SimulationState torn = state;
+  torn.vx.pop_back();
+  try {
+    Simulation resumed(flowing_scene(), torn);
+    ADD_FAILURE() << "accepted a torn state";
+  } catch (const SimulationError& e) {
+    EXPECT_NE(std::string(e.what()).find("vx has 299 values, expected 300"), std::string::npos)
+        << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace dem
