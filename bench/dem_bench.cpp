@@ -45,7 +45,7 @@ void usage() {
       "  --json             one JSON object instead of text\n"
       "  --write-settled F  settle the case at inclination 0 and write the bed to F\n"
       "  --settle-time T    longest settling time, sqrt(D/g) (default 40)\n"
-      "  --settle-ke K      stop once the kinetic energy per grain is below K, mgD (default 1e-6)\n";
+      "  --settle-ke K      stop once the kinetic energy per grain is below K, mgD (default 1e-5)\n";
 }
 
 std::uint64_t peak_rss_bytes() {
@@ -74,7 +74,7 @@ int main(int argc, char** argv) {
   std::string case_path, positions, settled_path;
   std::uint64_t steps = 1000, warmup = 0;
   unsigned threads = 0;
-  double dt = 0, settle_time = 40, settle_ke = 1e-6;
+  double dt = 0, settle_time = 40, settle_ke = 1e-5;
   bool json = false;
   std::string command;
   for (int a = 0; a < argc; ++a) command += (a ? " " : "") + std::string(argv[a]);

@@ -7,7 +7,7 @@
 #
 # Each bed: the study's case examples/study/<scene>_theta30.toml settled at inclination 0 by
 # `dem-bench CASE --write-settled FILE` from the seeded loose layer until the kinetic energy per
-# grain is below 1e-6 mgD (at most 40 time units), velocities and spins then zeroed. The
+# grain is below 1e-5 mgD (at most 40 time units), velocities and spins then zeroed. The
 # settling dt (default 2e-4, t_c/25) only makes the bed; the benchmark runs use the case's dt.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)

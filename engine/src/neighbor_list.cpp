@@ -115,6 +115,16 @@ void NeighborList::build(const GrainArrays& g) {
   for (const auto& [i, j] : pairs_) partners_[row_count_[i]++] = j;
   for (std::size_t i = 0; i < n; ++i)
     std::sort(partners_.begin() + offsets_[i], partners_.begin() + offsets_[i + 1]);
+
+  // A grain moves less than half the skin before the next build: farther than R + skin/2 from
+  // a wall now, it cannot touch it before then. The margin is a whole skin.
+  for (auto& near : near_wall_) near.clear();
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const double reach = g.radius[i] + skin_;
+    if (g.z[i] < reach) near_wall_[0].push_back(i);
+    if (g.y[i] < reach) near_wall_[1].push_back(i);
+    if (width_ - g.y[i] < reach) near_wall_[2].push_back(i);
+  }
 }
 
 std::size_t NeighborList::bytes() const {
@@ -123,7 +133,8 @@ std::size_t NeighborList::bytes() const {
     ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
   };
   add(offsets_, partners_, previous_offsets_, previous_partners_, x_at_build_, y_at_build_,
-      z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, pairs_);
+      z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, pairs_, near_wall_[0],
+      near_wall_[1], near_wall_[2]);
   return bytes;
 }
 

@@ -46,6 +46,9 @@ class NeighborList {
   std::uint64_t builds() const { return builds_; }
   double skin() const { return skin_; }
   std::size_t bytes() const;  // held, scratch included
+  // Grains whose centre was, at the last build, within R + skin of the plane z = 0 (wall 0),
+  // y = 0 (1) or y = W (2), ascending: until the next build only they can touch that wall.
+  std::span<const std::uint32_t> near_wall(int wall) const { return near_wall_[wall]; }
 
  private:
   double length_, width_, skin_;
@@ -57,6 +60,7 @@ class NeighborList {
   std::vector<std::uint32_t> order_, cell_start_, row_count_;
   std::vector<std::uint64_t> cell_keys_;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs_;
+  std::vector<std::uint32_t> near_wall_[3];
 };
 
 }  // namespace dem

@@ -3,7 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <span>
 #include <sstream>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #include "dem/contact_law.hpp"
 #include "initial_packing.hpp"
@@ -25,7 +30,11 @@ std::string describe(std::uint64_t step, double time) {
 }  // namespace
 
 struct Simulation::Impl {
-  explicit Impl(const Scene& scene) : neighbors(scene.length, scene.width, scene.neighbor_skin) {}
+  explicit Impl(const Scene& scene) : neighbors(scene.length, scene.width, scene.neighbor_skin) {
+#ifdef _OPENMP
+    threads = std::max(1u, scene.threads);
+#endif
+  }
 
   NeighborList neighbors;
   // Tangential springs of grain/grain contacts, aligned with neighbors.partners().
@@ -59,6 +68,58 @@ struct Simulation::Impl {
   // The deepest overlap of the last force evaluation, as a fraction of the pair's mean diameter.
   double deepest_overlap = 0;
   std::uint32_t deepest_i = 0, deepest_j = 0;  // j == UINT32_MAX - wall for a wall
+
+  // Threads of the force loop (OpenMP). Thread t owns the rows [rows[t], rows[t+1]) of the
+  // half neighbour list (balanced by pair count at each rebuild) and the grains of that range:
+  // it writes their sums in place, and what its pairs give to grains beyond its range (j > i)
+  // into its spill, which the owners add after the loop in thread order. So the sums are the
+  // same run to run for a given thread count, without atomics.
+  struct Spill {
+    std::uint32_t begin = 0, size = 0;  // grains [begin, begin + size)
+    std::vector<double> values[12];     // f, dissipative normal, tangential, n x F_t
+    void clear() {
+      for (auto& v : values) std::fill(v.begin(), v.end(), 0.0);
+    }
+  };
+  struct alignas(64) Sums {  // one cache line each: no false sharing between threads
+    double elastic = 0, springs = 0, tangential_damping = 0;
+    std::size_t contacts = 0;
+    double deepest = 0;
+    std::uint32_t deepest_i = 0, deepest_j = 0;
+  };
+  unsigned threads = 1;
+  std::vector<std::uint32_t> rows;
+  std::vector<Spill> spills;
+  std::vector<Sums> sums;
+  std::uint64_t partitioned_build = 0;
+  void partition(std::size_t n, std::span<const std::uint32_t> offsets,
+                 std::span<const std::uint32_t> partners) {
+    partitioned_build = neighbors.builds();
+    rows.assign(threads + 1, static_cast<std::uint32_t>(n));
+    rows[0] = 0;
+    const std::uint64_t pairs = offsets[n];
+    for (unsigned t = 1; t < threads; ++t) {
+      const std::uint64_t target = pairs * t / threads;
+      const auto it = std::lower_bound(offsets.begin(), offsets.begin() + n, target);
+      rows[t] = std::max(rows[t - 1], static_cast<std::uint32_t>(it - offsets.begin()));
+    }
+    spills.resize(threads);
+    sums.resize(threads);
+    for (unsigned t = 0; t < threads; ++t) {
+      std::uint32_t top = 0;  // one past the highest partner of the thread's rows
+      for (std::uint32_t k = offsets[rows[t]]; k < offsets[rows[t + 1]]; ++k)
+        top = std::max(top, partners[k] + 1);
+      Spill& s = spills[t];
+      s.begin = rows[t + 1];
+      s.size = top > s.begin ? top - s.begin : 0;
+      for (auto& v : s.values) {
+        v.resize(s.size);
+        // Spills of a list with far partners (grains in no spatial order) would keep all that
+        // memory: give back what is much more than needed.
+        if (v.capacity() > 2 * s.size + 1024) v.shrink_to_fit();
+      }
+    }
+  }
 };
 
 Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
@@ -162,135 +223,227 @@ void Simulation::carry_contact_history() {
   impl_->pair_springs.swap(springs);
 }
 
-template <TangentialLaw GrainLaw, TangentialLaw WallLaw>
+template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction>
 void Simulation::compute_forces_impl(bool advance) {
   GrainArrays& g = grains_;
   Impl& m = *impl_;
   const std::size_t n = g.size();
   const double dt = advance ? scene_.dt : 0.0;  // the start state's forces move no spring
   const Vec3 gravity = scene_.gravity_vector();
-  for (std::size_t i = 0; i < n; ++i) {
-    g.fx[i] = g.mass[i] * gravity.x();
-    g.fy[i] = g.mass[i] * gravity.y();
-    g.fz[i] = g.mass[i] * gravity.z();
-    g.tx[i] = g.ty[i] = g.tz[i] = 0;
-    m.dnx[i] = m.dny[i] = m.dnz[i] = 0;
-    m.ftx[i] = m.fty[i] = m.ftz[i] = 0;
-  }
-  double elastic = 0, springs = 0;
-  ContactDissipation lost;
-  std::size_t contacts = 0;
-  double deepest = 0;
-  std::uint32_t deepest_i = 0, deepest_j = 0;
-
   const auto offsets = m.neighbors.offsets();
   const auto partners = m.neighbors.partners();
-  const double length = scene_.length;
-  for (std::uint32_t i = 0; i < n; ++i) {
-    const Vec3 xi(g.x[i], g.y[i], g.z[i]);
-    for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
-      const std::uint32_t j = partners[k];
-      Vec3 r = xi - Vec3(g.x[j], g.y[j], g.z[j]);
-      r.x() -= length * std::round(r.x() / length);
-      const double reach = g.radius[i] + g.radius[j];
-      const double dist2 = r.squaredNorm();
-      if (dist2 >= reach * reach) {
-        // The contact opened: its history is dropped (and the energy left in its spring with
-        // it, which the audit counts as lost).
-        m.pair_springs[k].setZero();
-        continue;
-      }
-      const double dist = std::sqrt(dist2);
-      const double overlap = reach - dist;
-      const Vec3 normal = r / dist;
-      if (overlap > deepest * reach) {
-        deepest = overlap / reach;
-        deepest_i = i;
-        deepest_j = j;
-      }
-      const PairCoefficients c =
-          m.monodisperse ? m.grain_grain
-                         : scene_.grain_grain.resolve(g.mass[i] * g.mass[j] / (g.mass[i] + g.mass[j]));
-      const Vec3 v_rel = contact_velocity(Vec3(g.vx[i], g.vy[i], g.vz[i]), Vec3(g.wx[i], g.wy[i], g.wz[i]),
-                                          g.radius[i], Vec3(g.vx[j], g.vy[j], g.vz[j]),
-                                          Vec3(g.wx[j], g.wy[j], g.wz[j]), g.radius[j], normal);
-      const ContactForce f = evaluate_contact<GrainLaw>(c, scene_.grain_grain.clip_attractive_normal,
-                                                        normal, overlap, v_rel, m.pair_springs[k], dt);
-      ++contacts;
-      elastic += f.elastic_energy;
-      springs += f.spring_energy;
-      lost.tangential_damping += f.dissipated.tangential_damping;
-      lost.sliding += f.dissipated.sliding;
-      g.fx[i] += f.force.x();
-      g.fy[i] += f.force.y();
-      g.fz[i] += f.force.z();
-      g.fx[j] -= f.force.x();
-      g.fy[j] -= f.force.y();
-      g.fz[j] -= f.force.z();
-      const Vec3 dn = f.normal_dissipative * normal;
-      m.dnx[i] += dn.x();
-      m.dny[i] += dn.y();
-      m.dnz[i] += dn.z();
-      m.dnx[j] -= dn.x();
-      m.dny[j] -= dn.y();
-      m.dnz[j] -= dn.z();
-      if (c.mu > 0) {
-        const Vec3 arm_x_force = normal.cross(f.tangential);  // torque = -R n x F_t on both
-        g.tx[i] -= g.radius[i] * arm_x_force.x();
-        g.ty[i] -= g.radius[i] * arm_x_force.y();
-        g.tz[i] -= g.radius[i] * arm_x_force.z();
-        g.tx[j] -= g.radius[j] * arm_x_force.x();
-        g.ty[j] -= g.radius[j] * arm_x_force.y();
-        g.tz[j] -= g.radius[j] * arm_x_force.z();
-        m.ftx[i] += f.tangential.x();
-        m.fty[i] += f.tangential.y();
-        m.ftz[i] += f.tangential.z();
-        m.ftx[j] -= f.tangential.x();
-        m.fty[j] -= f.tangential.y();
-        m.ftz[j] -= f.tangential.z();
-      }
-    }
-  }
+  const double length = scene_.length, half_length = 0.5 * scene_.length;
+  const bool monodisperse = m.monodisperse;
+  const bool clip_grain = scene_.grain_grain.clip_attractive_normal;
+  const bool clip_wall = scene_.grain_wall.clip_attractive_normal;
+  if (m.partitioned_build != m.neighbors.builds()) m.partition(n, offsets, partners);
+  const unsigned threads = m.threads;
+  Vec3* const pair_springs = m.pair_springs.data();
 
-  // Walls: only grains within a radius of a wall touch it.
-  if (scene_.base || scene_.side_walls) {
-    for (std::uint32_t i = 0; i < n; ++i) {
-      const double radius = g.radius[i];
-      double distance[kWallCount] = {scene_.base ? g.z[i] : radius,
-                                     scene_.side_walls ? g.y[i] : radius,
-                                     scene_.side_walls ? scene_.width - g.y[i] : radius};
-      static const Vec3 kNormals[kWallCount] = {Vec3(0, 0, 1), Vec3(0, 1, 0), Vec3(0, -1, 0)};
-      for (int w = 0; w < kWallCount; ++w) {
-        Vec3& spring = m.wall_springs[i * kWallCount + w];
-        const double overlap = radius - distance[w];
-        if (overlap <= 0) {
-          spring.setZero();
+  auto body = [&](unsigned t) {
+    const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
+    for (std::uint32_t i = first; i < end; ++i) {
+      g.fx[i] = g.mass[i] * gravity.x();
+      g.fy[i] = g.mass[i] * gravity.y();
+      g.fz[i] = g.mass[i] * gravity.z();
+      g.tx[i] = g.ty[i] = g.tz[i] = 0;
+      m.dnx[i] = m.dny[i] = m.dnz[i] = 0;
+      m.ftx[i] = m.fty[i] = m.ftz[i] = 0;
+    }
+    Impl::Spill& spill = m.spills[t];
+    spill.clear();
+    Impl::Sums sums;
+
+    // Adds a pair's force, dissipative normal force, tangential force and n x F_t to grain j:
+    // in place when this thread owns j, else into its spill (added after the loop, in order).
+    auto add_to_j = [&](std::uint32_t j, double fx, double fy, double fz, double dnx, double dny,
+                        double dnz, double tfx, double tfy, double tfz, double ax, double ay,
+                        double az) {
+      double *f[12];
+      std::size_t at = j;
+      if (j < end) {
+        f[0] = g.fx.data(), f[1] = g.fy.data(), f[2] = g.fz.data();
+        f[3] = m.dnx.data(), f[4] = m.dny.data(), f[5] = m.dnz.data();
+        f[6] = m.ftx.data(), f[7] = m.fty.data(), f[8] = m.ftz.data();
+        f[9] = g.tx.data(), f[10] = g.ty.data(), f[11] = g.tz.data();
+      } else {
+        at = j - end;
+        for (int c = 0; c < 12; ++c) f[c] = spill.values[c].data();
+      }
+      f[0][at] -= fx, f[1][at] -= fy, f[2][at] -= fz;
+      f[3][at] -= dnx, f[4][at] -= dny, f[5][at] -= dnz;
+      if constexpr (kGrainFriction) {
+        const double r = g.radius[j];
+        f[6][at] -= tfx, f[7][at] -= tfy, f[8][at] -= tfz;
+        f[9][at] -= r * ax, f[10][at] -= r * ay, f[11][at] -= r * az;
+      }
+    };
+
+    for (std::uint32_t i = first; i < end; ++i) {
+      const double xi = g.x[i], yi = g.y[i], zi = g.z[i], ri = g.radius[i];
+      const double vxi = g.vx[i], vyi = g.vy[i], vzi = g.vz[i];
+      const double wxi = g.wx[i], wyi = g.wy[i], wzi = g.wz[i];
+      double fxi = 0, fyi = 0, fzi = 0, dnxi = 0, dnyi = 0, dnzi = 0;
+      double ftxi = 0, ftyi = 0, ftzi = 0, txi = 0, tyi = 0, tzi = 0;
+      for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
+        const std::uint32_t j = partners[k];
+        double rx = xi - g.x[j];
+        // |rx| < L: the nearest image is at most one period away (same as rx - L round(rx/L)).
+        rx = rx > half_length ? rx - length : (rx < -half_length ? rx + length : rx);
+        const double ry = yi - g.y[j], rz = zi - g.z[j];
+        const double reach = ri + g.radius[j];
+        const double dist2 = rx * rx + ry * ry + rz * rz;
+        if (dist2 >= reach * reach) {
+          // The contact opened: its history is dropped (and the energy left in its spring with
+          // it, which the audit counts as lost).
+          if constexpr (kGrainFriction && GrainLaw == TangentialLaw::kHistory)
+            pair_springs[k].setZero();
           continue;
         }
-        if (overlap > deepest * 2 * radius) {
-          deepest = overlap / (2 * radius);
-          deepest_i = i;
-          deepest_j = UINT32_MAX - w;
+        const double dist = std::sqrt(dist2);
+        const double overlap = reach - dist;
+        const double inv_dist = 1 / dist;
+        const double nx = rx * inv_dist, ny = ry * inv_dist, nz = rz * inv_dist;
+        if (overlap > sums.deepest * reach) {
+          sums.deepest = overlap / reach;
+          sums.deepest_i = i;
+          sums.deepest_j = j;
         }
-        const Vec3& normal = kNormals[w];
-        const PairCoefficients c = m.monodisperse ? m.grain_wall : scene_.grain_wall.resolve(g.mass[i]);
-        const Vec3 v_rel = contact_velocity(Vec3(g.vx[i], g.vy[i], g.vz[i]),
-                                            Vec3(g.wx[i], g.wy[i], g.wz[i]), radius, Vec3::Zero(),
-                                            Vec3::Zero(), 0.0, normal);
-        const ContactForce f = evaluate_contact<WallLaw>(c, scene_.grain_wall.clip_attractive_normal,
-                                                         normal, overlap, v_rel, spring, dt);
-        ++contacts;
-        elastic += f.elastic_energy;
-        springs += f.spring_energy;
-        lost.tangential_damping += f.dissipated.tangential_damping;
-        lost.sliding += f.dissipated.sliding;
+        const PairCoefficients c =
+            monodisperse ? m.grain_grain
+                         : scene_.grain_grain.resolve(g.mass[i] * g.mass[j] / (g.mass[i] + g.mass[j]));
+        // Relative velocity of the contact points, v_i - v_j - (R_i w_i + R_j w_j) x n; without
+        // friction spins never change and only the normal part matters, which they do not touch.
+        double vrx = vxi - g.vx[j], vry = vyi - g.vy[j], vrz = vzi - g.vz[j];
+        if constexpr (kGrainFriction) {
+          const double rj = g.radius[j];
+          const double sx = ri * wxi + rj * g.wx[j], sy = ri * wyi + rj * g.wy[j],
+                       sz = ri * wzi + rj * g.wz[j];
+          vrx -= sy * nz - sz * ny;
+          vry -= sz * nx - sx * nz;
+          vrz -= sx * ny - sy * nx;
+        }
+        const double v_n = vrx * nx + vry * ny + vrz * nz;
+        double f_n = c.k_n * overlap - c.gamma_n * v_n;
+        if (clip_grain && f_n < 0) f_n = 0;
+        const double f_dissipative = f_n - c.k_n * overlap;
+        sums.elastic += 0.5 * c.k_n * overlap * overlap;
+        ++sums.contacts;
+        double tfx = 0, tfy = 0, tfz = 0;
+        if constexpr (kGrainFriction) {
+          const double vtx = vrx - v_n * nx, vty = vry - v_n * ny, vtz = vrz - v_n * nz;
+          if constexpr (GrainLaw == TangentialLaw::kHistory) {
+            Vec3& spring = pair_springs[k];
+            double sx = spring.x(), sy = spring.y(), sz = spring.z();
+            // Keep the spring in the current tangent plane, preserving its length (the contact
+            // frame rotates), then add this step's tangential displacement.
+            const double old2 = sx * sx + sy * sy + sz * sz;
+            if (old2 > 0) {
+              const double s_n = sx * nx + sy * ny + sz * nz;
+              sx -= s_n * nx, sy -= s_n * ny, sz -= s_n * nz;
+              const double projected2 = sx * sx + sy * sy + sz * sz;
+              if (projected2 > 0) {
+                const double scale = std::sqrt(old2 / projected2);
+                sx *= scale, sy *= scale, sz *= scale;
+              }
+            }
+            sx += vtx * dt, sy += vty * dt, sz += vtz * dt;
+            tfx = -c.k_t * sx - c.gamma_t * vtx;
+            tfy = -c.k_t * sy - c.gamma_t * vty;
+            tfz = -c.k_t * sz - c.gamma_t * vtz;
+            const double f_max = c.mu * std::abs(f_n);
+            const double ft2 = tfx * tfx + tfy * tfy + tfz * tfz;
+            if (ft2 > f_max * f_max) {
+              // Sliding: cap at Coulomb, reset the spring to -k_t xi - gamma_t v_t = F_t.
+              const double scale = f_max / std::sqrt(ft2);
+              tfx *= scale, tfy *= scale, tfz *= scale;
+              if (c.k_t > 0) {
+                sx = -(tfx + c.gamma_t * vtx) / c.k_t;
+                sy = -(tfy + c.gamma_t * vty) / c.k_t;
+                sz = -(tfz + c.gamma_t * vtz) / c.k_t;
+              } else {
+                sx = sy = sz = 0;
+              }
+            } else {
+              sums.tangential_damping += c.gamma_t * (vtx * vtx + vty * vty + vtz * vtz) * dt;
+            }
+            const double spring_energy = 0.5 * c.k_t * (sx * sx + sy * sy + sz * sz);
+            sums.springs += spring_energy;
+            sums.elastic += spring_energy;  // elastic energy: normal and tangential springs
+            spring = Vec3(sx, sy, sz);
+          } else {
+            Vec3 unused = Vec3::Zero();
+            const ContactForce f = evaluate_contact<TangentialLaw::kViscous>(
+                c, clip_grain, Vec3(nx, ny, nz), overlap, Vec3(vrx, vry, vrz), unused, dt);
+            sums.tangential_damping += f.dissipated.tangential_damping;
+            tfx = f.tangential.x(), tfy = f.tangential.y(), tfz = f.tangential.z();
+          }
+        }
+        const double fx = f_n * nx + tfx, fy = f_n * ny + tfy, fz = f_n * nz + tfz;
+        const double dnx = f_dissipative * nx, dny = f_dissipative * ny, dnz = f_dissipative * nz;
+        // torque = -R n x F_t on both grains
+        const double ax = ny * tfz - nz * tfy, ay = nz * tfx - nx * tfz, az = nx * tfy - ny * tfx;
+        fxi += fx, fyi += fy, fzi += fz;
+        dnxi += dnx, dnyi += dny, dnzi += dnz;
+        if constexpr (kGrainFriction) {
+          ftxi += tfx, ftyi += tfy, ftzi += tfz;
+          txi -= ri * ax, tyi -= ri * ay, tzi -= ri * az;
+        }
+        add_to_j(j, fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, ax, ay, az);
+      }
+      g.fx[i] += fxi, g.fy[i] += fyi, g.fz[i] += fzi;
+      m.dnx[i] += dnxi, m.dny[i] += dnyi, m.dnz[i] += dnzi;
+      if constexpr (kGrainFriction) {
+        m.ftx[i] += ftxi, m.fty[i] += ftyi, m.ftz[i] += ftzi;
+        g.tx[i] += txi, g.ty[i] += tyi, g.tz[i] += tzi;
+      }
+    }
+    m.sums[t] = sums;
+  };
+
+  // Walls: only the grains the neighbour list found near a wall are tested, wall by wall in the
+  // order base, y = 0, y = W (each grain's forces are summed in that order whatever the threads).
+  auto walls = [&](unsigned t) {
+    Impl::Sums& sums = m.sums[t];
+    const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
+    auto one_wall = [&](Wall w, double nx, double ny, double nz, std::span<const std::uint32_t> near) {
+      const auto* lo = std::lower_bound(near.data(), near.data() + near.size(), first);
+      const auto* hi = std::lower_bound(lo, near.data() + near.size(), end);
+      for (const auto* p = lo; p != hi; ++p) {
+        const std::uint32_t i = *p;
+        const double radius = g.radius[i];
+        const double distance = w == kBase ? g.z[i] : w == kLeft ? g.y[i] : scene_.width - g.y[i];
+        Vec3& spring = m.wall_springs[i * kWallCount + w];
+        const double overlap = radius - distance;
+        if (overlap <= 0) {
+          if constexpr (kWallFriction && WallLaw == TangentialLaw::kHistory) spring.setZero();
+          continue;
+        }
+        if (overlap > sums.deepest * 2 * radius) {
+          sums.deepest = overlap / (2 * radius);
+          sums.deepest_i = i;
+          sums.deepest_j = UINT32_MAX - w;
+        }
+        const PairCoefficients c = monodisperse ? m.grain_wall : scene_.grain_wall.resolve(g.mass[i]);
+        const Vec3 normal(nx, ny, nz);
+        const Vec3 v_rel =
+            kWallFriction ? contact_velocity(Vec3(g.vx[i], g.vy[i], g.vz[i]),
+                                             Vec3(g.wx[i], g.wy[i], g.wz[i]), radius, Vec3::Zero(),
+                                             Vec3::Zero(), 0.0, normal)
+                          : Vec3(g.vx[i], g.vy[i], g.vz[i]);
+        const ContactForce f = evaluate_contact<WallLaw>(c, clip_wall, normal, overlap, v_rel,
+                                                         spring, dt);
+        ++sums.contacts;
+        sums.elastic += f.elastic_energy;
+        sums.springs += f.spring_energy;
+        sums.tangential_damping += f.dissipated.tangential_damping;
         g.fx[i] += f.force.x();
         g.fy[i] += f.force.y();
         g.fz[i] += f.force.z();
-        m.dnx[i] += f.normal_dissipative * normal.x();
-        m.dny[i] += f.normal_dissipative * normal.y();
-        m.dnz[i] += f.normal_dissipative * normal.z();
-        if (c.mu > 0) {
+        m.dnx[i] += f.normal_dissipative * nx;
+        m.dny[i] += f.normal_dissipative * ny;
+        m.dnz[i] += f.normal_dissipative * nz;
+        if constexpr (kWallFriction) {
           const Vec3 torque = contact_torque(radius, normal, f.tangential);
           g.tx[i] += torque.x();
           g.ty[i] += torque.y();
@@ -300,10 +453,65 @@ void Simulation::compute_forces_impl(bool advance) {
           m.ftz[i] += f.tangential.z();
         }
       }
+    };
+    if (scene_.base) one_wall(kBase, 0, 0, 1, m.neighbors.near_wall(kBase));
+    if (scene_.side_walls) {
+      one_wall(kLeft, 0, 1, 0, m.neighbors.near_wall(kLeft));
+      one_wall(kRight, 0, -1, 0, m.neighbors.near_wall(kRight));
+    }
+  };
+
+  // What earlier threads spilled onto this thread's grains, in thread order: the sums are the
+  // same run to run for a given thread count.
+  auto gather = [&](unsigned t) {
+    const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
+    for (unsigned u = 0; u < t; ++u) {
+      const Impl::Spill& s = m.spills[u];
+      const std::uint32_t lo = std::max(first, s.begin);
+      const std::uint32_t hi = std::min<std::uint32_t>(end, s.begin + s.size);
+      double* f[12] = {g.fx.data(), g.fy.data(), g.fz.data(), m.dnx.data(), m.dny.data(),
+                       m.dnz.data(), m.ftx.data(), m.fty.data(), m.ftz.data(), g.tx.data(),
+                       g.ty.data(), g.tz.data()};
+      const int components = kGrainFriction ? 12 : 6;
+      for (int c = 0; c < components; ++c)
+        for (std::uint32_t i = lo; i < hi; ++i) f[c][i] += s.values[c][i - s.begin];
+    }
+  };
+
+  if (threads > 1) {
+#ifdef _OPENMP
+#pragma omp parallel num_threads(threads)
+    {
+      const unsigned t = static_cast<unsigned>(omp_get_thread_num());
+      body(t);
+#pragma omp barrier
+      gather(t);
+      walls(t);
+    }
+#endif
+  } else {
+    body(0);
+    walls(0);
+  }
+
+  double elastic = 0, springs = 0, tangential_damping = 0;
+  std::size_t contacts = 0;
+  double deepest = 0;
+  std::uint32_t deepest_i = 0, deepest_j = 0;
+  for (unsigned t = 0; t < threads; ++t) {
+    const Impl::Sums& s = m.sums[t];
+    elastic += s.elastic;
+    springs += s.springs;
+    tangential_damping += s.tangential_damping;
+    contacts += s.contacts;
+    if (s.deepest > deepest) {
+      deepest = s.deepest;
+      deepest_i = s.deepest_i;
+      deepest_j = s.deepest_j;
     }
   }
   m.elastic = elastic;
-  m.dissipated.tangential_damping += lost.tangential_damping;
+  m.dissipated.tangential_damping += tangential_damping;
   // The springs' energy changed without work (resets, opened contacts) or with the work the
   // tangential forces do in the kicks: either way, what they do not keep is lost.
   m.add_tangential_loss(m.spring_energy - springs);
@@ -315,13 +523,27 @@ void Simulation::compute_forces_impl(bool advance) {
 }
 
 void Simulation::compute_forces(bool advance) {
-  const bool gg = scene_.grain_grain.tangential == TangentialLaw::kHistory;
-  const bool gw = scene_.grain_wall.tangential == TangentialLaw::kHistory;
+  // One kernel per combination the scene needs, chosen here, not inside the contact loop: a
+  // frictionless pair type computes no tangential force, history or torque.
   using enum TangentialLaw;
-  if (gg && gw) compute_forces_impl<kHistory, kHistory>(advance);
-  else if (gg) compute_forces_impl<kHistory, kViscous>(advance);
-  else if (gw) compute_forces_impl<kViscous, kHistory>(advance);
-  else compute_forces_impl<kViscous, kViscous>(advance);
+  const bool gg = scene_.grain_grain.tangential == kHistory;
+  const bool gw = scene_.grain_wall.tangential == kHistory;
+  const bool fg = scene_.grain_grain.has_friction(), fw = scene_.grain_wall.has_friction();
+  const int which = (gg ? 8 : 0) | (fg ? 4 : 0) | (gw ? 2 : 0) | (fw ? 1 : 0);
+  switch (which) {
+    case 15: return compute_forces_impl<kHistory, true, kHistory, true>(advance);
+    case 14: return compute_forces_impl<kHistory, true, kHistory, false>(advance);
+    case 13: return compute_forces_impl<kHistory, true, kViscous, true>(advance);
+    case 12: return compute_forces_impl<kHistory, true, kViscous, false>(advance);
+    case 11: case 3: return compute_forces_impl<kHistory, false, kHistory, true>(advance);
+    case 10: case 2: return compute_forces_impl<kHistory, false, kHistory, false>(advance);
+    case 9: case 1: return compute_forces_impl<kHistory, false, kViscous, true>(advance);
+    case 8: case 0: return compute_forces_impl<kHistory, false, kViscous, false>(advance);
+    case 7: return compute_forces_impl<kViscous, true, kHistory, true>(advance);
+    case 6: return compute_forces_impl<kViscous, true, kHistory, false>(advance);
+    case 5: return compute_forces_impl<kViscous, true, kViscous, true>(advance);
+    default: return compute_forces_impl<kViscous, true, kViscous, false>(advance);  // 4
+  }
 }
 
 void Simulation::step(std::uint64_t count) {
@@ -339,35 +561,76 @@ void Simulation::step(std::uint64_t count) {
   // with them). What is left in the residual is velocity-Verlet's error on the normal springs,
   // which is bounded and O(dt^2).
   // Returns a sum of the new velocities and spins: non-finite if any of them is.
-  auto kick = [&] {
+  // Each thread takes a fixed range of grains and its partial sums are added in thread order,
+  // so that the audit is the same run to run for a given thread count.
+  const unsigned threads = m.threads;
+  // Spins change only through tangential forces: a frictionless scene never touches them.
+  const bool rotation = scene_.grain_grain.has_friction() || scene_.grain_wall.has_friction();
+  struct alignas(64) Partial {
     double normal_work = 0, tangential_work = 0, check = 0;
-    for (std::size_t i = 0; i < n; ++i) {
+    Vec3 momentum = Vec3::Zero();
+    bool escaped = false;
+  };
+  std::vector<Partial> partial(threads);
+  auto for_threads = [&](auto&& range_body) {
+    auto run = [&](unsigned t) {
+      Partial p;
+      range_body(p, n * t / threads, n * (t + 1) / threads);
+      partial[t] = p;
+    };
+    if (threads > 1) {
+#ifdef _OPENMP
+#pragma omp parallel num_threads(threads)
+      run(static_cast<unsigned>(omp_get_thread_num()));
+#endif
+    } else {
+      run(0);
+    }
+  };
+  // The rotation flag is loop-invariant: the compiler unswitches the loop on it.
+  auto kick_range = [&](Partial& p, std::size_t first, std::size_t end) {
+    double normal_work = 0, tangential_work = 0, check = 0;
+    for (std::size_t i = first; i < end; ++i) {
       const double vx = g.vx[i], vy = g.vy[i], vz = g.vz[i];
-      const double wx = g.wx[i], wy = g.wy[i], wz = g.wz[i];
       g.vx[i] += half * g.fx[i] * g.inv_mass[i];
       g.vy[i] += half * g.fy[i] * g.inv_mass[i];
       g.vz[i] += half * g.fz[i] * g.inv_mass[i];
-      g.wx[i] += half * g.tx[i] * g.inv_inertia[i];
-      g.wy[i] += half * g.ty[i] * g.inv_inertia[i];
-      g.wz[i] += half * g.tz[i] * g.inv_inertia[i];
       const double ux = vx + g.vx[i], uy = vy + g.vy[i], uz = vz + g.vz[i];
       normal_work += m.dnx[i] * ux + m.dny[i] * uy + m.dnz[i] * uz;
-      // Torques come from the tangential forces only (normal forces pass through the centres).
-      tangential_work += m.ftx[i] * ux + m.fty[i] * uy + m.ftz[i] * uz + g.tx[i] * (wx + g.wx[i]) +
-                         g.ty[i] * (wy + g.wy[i]) + g.tz[i] * (wz + g.wz[i]);
-      check += (g.vx[i] + g.vy[i] + g.vz[i]) + (g.wx[i] + g.wy[i] + g.wz[i]);
+      if (rotation) {
+        const double wx = g.wx[i], wy = g.wy[i], wz = g.wz[i];
+        g.wx[i] += half * g.tx[i] * g.inv_inertia[i];
+        g.wy[i] += half * g.ty[i] * g.inv_inertia[i];
+        g.wz[i] += half * g.tz[i] * g.inv_inertia[i];
+        // Torques come from the tangential forces only (normal forces pass through the centres).
+        tangential_work += m.ftx[i] * ux + m.fty[i] * uy + m.ftz[i] * uz +
+                           g.tx[i] * (wx + g.wx[i]) + g.ty[i] * (wy + g.wy[i]) +
+                           g.tz[i] * (wz + g.wz[i]);
+        check += (g.vx[i] + g.vy[i] + g.vz[i]) + (g.wx[i] + g.wy[i] + g.wz[i]);
+      } else {
+        check += g.vx[i] + g.vy[i] + g.vz[i];
+      }
+    }
+    p.normal_work = normal_work;
+    p.tangential_work = tangential_work;
+    p.check = check;
+  };
+  auto kick = [&] {
+    for_threads(kick_range);
+    double normal_work = 0, tangential_work = 0, check = 0;
+    for (const Partial& p : partial) {
+      normal_work += p.normal_work;
+      tangential_work += p.tangential_work;
+      check += p.check;
     }
     m.dissipated.normal_damping -= 0.25 * dt * normal_work;
     m.add_tangential_loss(-0.25 * dt * tangential_work);
     return check;
   };
-
-  for (std::uint64_t s = 0; s < count; ++s) {
-    // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
-    kick();
+  auto drift_range = [&](Partial& p, std::size_t first, std::size_t end) {
     Vec3 momentum = Vec3::Zero();
     bool escaped = false;
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = first; i < end; ++i) {
       g.x[i] += dt * g.vx[i];
       g.y[i] += dt * g.vy[i];
       g.z[i] += dt * g.vz[i];
@@ -379,6 +642,20 @@ void Simulation::step(std::uint64_t count) {
                           (!scene_.side_walls || (g.y[i] >= 0 && g.y[i] <= width)) &&
                           (!scene_.base || g.z[i] >= 0) && std::isfinite(g.y[i] + g.z[i]);
       escaped |= !inside;
+    }
+    p.momentum = momentum;
+    p.escaped = escaped;
+  };
+
+  for (std::uint64_t s = 0; s < count; ++s) {
+    // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
+    kick();
+    for_threads(drift_range);
+    Vec3 momentum = Vec3::Zero();
+    bool escaped = false;
+    for (const Partial& p : partial) {
+      momentum += p.momentum;
+      escaped |= p.escaped;
     }
     m.gravity_work += dt * gravity.dot(momentum);
     ++step_;

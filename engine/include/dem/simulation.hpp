@@ -90,7 +90,7 @@ class Simulation {
  private:
   struct Impl;
   void compute_forces(bool advance);
-  template <TangentialLaw GrainLaw, TangentialLaw WallLaw>
+  template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction>
   void compute_forces_impl(bool advance);
   void carry_contact_history();
   [[noreturn]] void report_deep_overlap() const;
