@@ -218,6 +218,7 @@ Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id) {
     const std::filesystem::path folder = options_.data_dir / "jobs" / id;
     std::filesystem::create_directories(folder);
     record->result = folder / "result.h5";
+    record->checkpoint = folder / "checkpoint.h5";
     record->job.set_state(dem::v1::QUEUED);
     store_->insert(record->job, request_id);
     jobs_.emplace(name, record);
