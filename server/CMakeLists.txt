@@ -22,6 +22,7 @@ find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 add_library(dem_service STATIC
   src/executor.cpp
   src/job_store.cpp
+  src/job_runner.cpp
   src/sha256.cpp
   src/job_manager.cpp
   src/grpc_service.cpp

@@ -6,8 +6,6 @@
 
 #include <spdlog/spdlog.h>
 
-#include "dem/io/checkpoint_file.hpp"
-#include "dem/io/result_writer.hpp"
 #include "dem/service/sha256.hpp"
 #include "dem/simulation.hpp"
 
@@ -79,18 +77,11 @@ struct JobManager::Record {
 };
 
 // Feeds the live stream: every sample becomes an event and the job's progress.
-class JobStreamObserver final : public dem::Observer {
- public:
-  using Publish = std::function<void(const dem::Sample&)>;
-  explicit JobStreamObserver(Publish publish) : publish_(std::move(publish)) {}
-  void on_sample(const dem::Simulation&, const dem::Sample& s) override { publish_(s); }
-
- private:
-  Publish publish_;
-};
-
-JobManager::JobManager(JobManagerOptions options, std::unique_ptr<Executor> executor)
-    : options_(std::move(options)), executor_(std::move(executor)) {
+JobManager::JobManager(JobManagerOptions options, std::unique_ptr<Executor> executor,
+                       std::unique_ptr<JobBackend> backend)
+    : options_(std::move(options)),
+      executor_(std::move(executor)),
+      backend_(backend ? std::move(backend) : std::make_unique<LocalBackend>()) {
   std::filesystem::create_directories(options_.data_dir / "jobs");
   store_ = std::make_unique<JobStore>(options_.data_dir / "jobs.sqlite");
   // 2^40 events per job and server start: a restarted server's sequence numbers are larger
@@ -211,6 +202,7 @@ Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id) {
     record->job.set_name(name);
     *record->job.mutable_case_() = c;
     record->job.set_create_time_unix_ms(now_unix_ms());
+    record->job.set_executor(backend_->name());
     record->job.set_grain_count(scene.initial_grains.empty() ? scene.grain_count
                                                              : scene.initial_grains.size());
     record->scene = std::move(scene);
@@ -237,61 +229,40 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
     if (record->job.state() != dem::v1::QUEUED) return;
     change_state(*record, dem::v1::RUNNING);
   }
-  JobState end_state = dem::v1::FAILED;
-  std::string error;
-  try {
-    const dem::io::ResultMetadata metadata{.case_json = record->case_json,
-                                           .code_version = options_.code_version};
-    // Resume from the last checkpoint when there is one that fits; otherwise from the start.
-    std::unique_ptr<dem::Simulation> simulation;
-    std::unique_ptr<dem::io::ResultWriter> writer;
-    if (std::filesystem::exists(record->checkpoint)) {
-      try {
-        const dem::SimulationState state = dem::io::read_checkpoint_file(record->checkpoint);
-        simulation = std::make_unique<dem::Simulation>(record->scene, state);
-        writer = dem::io::ResultWriter::resume(record->result.string(), metadata, state.step);
-        spdlog::info("{}: resumed from its checkpoint at step {} (t = {})", record->job.name(),
-                     state.step, simulation->time());
-      } catch (const std::exception& e) {
-        spdlog::warn("{}: cannot resume from {} ({}); starting again from the beginning",
-                     record->job.name(), record->checkpoint.string(), e.what());
-        simulation.reset();
-        writer.reset();
-      }
-    }
-    if (!simulation) {
-      simulation = std::make_unique<dem::Simulation>(record->scene);
-      writer = std::make_unique<dem::io::ResultWriter>(record->result.string(), metadata);
-    }
-    dem::io::CheckpointFileSink checkpoints(record->checkpoint);
-    JobStreamObserver stream([this, &record](const dem::Sample& s) {
-      JobEvent event;
-      to_proto(s, *event.mutable_sample());
-      std::lock_guard lock(mutex_);
-      *record->job.mutable_progress() = event.sample();
-      publish(*record, std::move(event));
-    });
-    dem::Observer* const observers[] = {writer.get(), &stream};
-    const dem::RunOutcome outcome = simulation->run(observers, stop, &checkpoints,
-                                                    options_.checkpoint_every_steps);
-    if (!checkpoints.error().empty())
-      spdlog::warn("{}: last checkpoint failed: {}", record->job.name(), checkpoints.error());
-    switch (outcome.end) {
-      case dem::RunEnd::kDuration: end_state = dem::v1::SUCCEEDED; break;
-      case dem::RunEnd::kCancelled: end_state = dem::v1::CANCELLED; break;
-      case dem::RunEnd::kFailed:
-        end_state = dem::v1::FAILED;
-        error = outcome.message;
-        break;
-    }
-    if (!writer->error().empty()) {
-      end_state = dem::v1::FAILED;
-      error = (error.empty() ? "" : error + "; ") + "writing the result file: " + writer->error();
-    }
-  } catch (const std::exception& e) {
-    end_state = dem::v1::FAILED;
-    error = e.what();
+  JobSpec spec;
+  {
+    std::lock_guard lock(mutex_);
+    spec.name = record->job.name();
+    spec.case_message = record->job.case_();
+    spec.executor_id = record->job.executor_id();
   }
+  spec.scene = record->scene;
+  spec.case_json = record->case_json;
+  spec.code_version = options_.code_version;
+  spec.folder = record->result.parent_path();
+  spec.checkpoint_every_steps = options_.checkpoint_every_steps;
+  const SampleSink on_sample = [this, &record](const dem::Sample& s) {
+    JobEvent event;
+    to_proto(s, *event.mutable_sample());
+    std::lock_guard lock(mutex_);
+    *record->job.mutable_progress() = event.sample();
+    publish(*record, std::move(event));
+  };
+  const auto record_executor_id = [this, &record](const std::string& id) {
+    std::lock_guard lock(mutex_);
+    record->job.set_executor_id(id);
+    store_->update(record->job);
+  };
+  JobOutcome outcome;
+  try {
+    outcome = backend_->execute(spec, stop, on_sample, record_executor_id);
+  } catch (const std::exception& e) {
+    outcome = {JobEnd::kFailed, e.what()};
+  }
+  const JobState end_state = outcome.end == JobEnd::kSucceeded   ? dem::v1::SUCCEEDED
+                             : outcome.end == JobEnd::kCancelled ? dem::v1::CANCELLED
+                                                                 : dem::v1::FAILED;
+  const std::string& error = outcome.error;
   std::lock_guard lock(mutex_);
   if (end_state == dem::v1::CANCELLED && stopping_ && !record->cancel_requested) {
     // Stopped by a server shutdown, not by its user: it stays RUNNING in the store and the

@@ -19,6 +19,7 @@
 #include "dem/scene.hpp"
 #include "dem/service/case.hpp"
 #include "dem/service/executor.hpp"
+#include "dem/service/job_runner.hpp"
 #include "dem/service/job_store.hpp"
 #include "dem/v1/dem.pb.h"
 
@@ -50,7 +51,9 @@ struct JobManagerOptions {
 
 class JobManager {
  public:
-  JobManager(JobManagerOptions options, std::unique_ptr<Executor> executor);
+  // Without a backend, jobs run in this process (LocalBackend).
+  JobManager(JobManagerOptions options, std::unique_ptr<Executor> executor,
+             std::unique_ptr<JobBackend> backend = nullptr);
   ~JobManager();
   JobManager(const JobManager&) = delete;
   JobManager& operator=(const JobManager&) = delete;
@@ -96,6 +99,7 @@ class JobManager {
 
   JobManagerOptions options_;
   std::unique_ptr<Executor> executor_;
+  std::unique_ptr<JobBackend> backend_;
   std::unique_ptr<JobStore> store_;
   std::uint64_t sequence_base_ = 0;  // event k of a job has sequence sequence_base_ + k + 1
   mutable std::mutex mutex_;
