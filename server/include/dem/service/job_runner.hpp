@@ -1,0 +1,69 @@
+// Running one job: the engine with its result file, checkpoints and live samples. The same
+// function runs in demd (the local backend) and in the worker program a cluster backend
+// starts on a compute node; a backend decides where it runs.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <stop_token>
+#include <string>
+
+#include "dem/observer.hpp"
+#include "dem/scene.hpp"
+#include "dem/v1/dem.pb.h"
+
+namespace dem::service {
+
+struct JobSpec {
+  std::string name;  // jobs/{id}, for logs
+  dem::v1::Case case_message;
+  dem::Scene scene;  // validated from case_message
+  std::string case_json;
+  std::string code_version;
+  std::filesystem::path folder;  // the job's folder: result.h5, checkpoint.h5, backend files
+  std::filesystem::path result() const { return folder / "result.h5"; }
+  std::filesystem::path checkpoint() const { return folder / "checkpoint.h5"; }
+  std::uint64_t checkpoint_every_steps = 50'000;
+  // The backend's id of an earlier attempt (a Slurm job id), from the job store: a backend
+  // re-attaches to it instead of starting the job again.
+  std::string executor_id;
+};
+
+enum class JobEnd { kSucceeded, kCancelled, kFailed };
+
+struct JobOutcome {
+  JobEnd end = JobEnd::kFailed;
+  std::string error;
+};
+
+using SampleSink = std::function<void(const dem::Sample&)>;
+
+// Runs the job from its checkpoint if it has one that fits, else from the start; checkpoints
+// every spec.checkpoint_every_steps and when `stop` is requested. Never throws.
+JobOutcome run_job(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample);
+
+// Where jobs run. execute() blocks its executor slot until the job has ended or `stop` is
+// requested (then the job must stop and keep a checkpoint, so that it can be resumed).
+class JobBackend {
+ public:
+  virtual ~JobBackend() = default;
+  // `record_executor_id` makes the backend's id of the run durable (in the job store) as soon
+  // as it is known.
+  virtual JobOutcome execute(const JobSpec& spec, std::stop_token stop,
+                             const SampleSink& on_sample,
+                             const std::function<void(const std::string&)>& record_executor_id) = 0;
+  virtual const char* name() const = 0;
+};
+
+// Runs jobs in this process, on the executor's thread.
+class LocalBackend final : public JobBackend {
+ public:
+  JobOutcome execute(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample,
+                     const std::function<void(const std::string&)>&) override {
+    return run_job(spec, stop, on_sample);
+  }
+  const char* name() const override { return "local"; }
+};
+
+}  // namespace dem::service

@@ -1,0 +1,80 @@
+#include "dem/service/job_runner.hpp"
+
+#include <memory>
+
+#include <spdlog/spdlog.h>
+
+#include "dem/io/checkpoint_file.hpp"
+#include "dem/io/result_writer.hpp"
+#include "dem/simulation.hpp"
+
+namespace dem::service {
+namespace {
+
+class SampleObserver final : public dem::Observer {
+ public:
+  explicit SampleObserver(const SampleSink& sink) : sink_(sink) {}
+  void on_sample(const dem::Simulation&, const dem::Sample& s) override {
+    if (sink_) sink_(s);
+  }
+
+ private:
+  const SampleSink& sink_;
+};
+
+}  // namespace
+
+JobOutcome run_job(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample) {
+  JobOutcome outcome;
+  try {
+    const dem::io::ResultMetadata metadata{.case_json = spec.case_json,
+                                           .code_version = spec.code_version};
+    // Resume from the last checkpoint when there is one that fits; otherwise from the start.
+    std::unique_ptr<dem::Simulation> simulation;
+    std::unique_ptr<dem::io::ResultWriter> writer;
+    if (std::filesystem::exists(spec.checkpoint())) {
+      try {
+        const dem::SimulationState state = dem::io::read_checkpoint_file(spec.checkpoint());
+        simulation = std::make_unique<dem::Simulation>(spec.scene, state);
+        writer = dem::io::ResultWriter::resume(spec.result().string(), metadata, state.step);
+        spdlog::info("{}: resumed from its checkpoint at step {} (t = {})", spec.name,
+                     state.step, simulation->time());
+      } catch (const std::exception& e) {
+        spdlog::warn("{}: cannot resume from {} ({}); starting again from the beginning",
+                     spec.name, spec.checkpoint().string(), e.what());
+        simulation.reset();
+        writer.reset();
+      }
+    }
+    if (!simulation) {
+      simulation = std::make_unique<dem::Simulation>(spec.scene);
+      writer = std::make_unique<dem::io::ResultWriter>(spec.result().string(), metadata);
+    }
+    dem::io::CheckpointFileSink checkpoints(spec.checkpoint());
+    SampleObserver stream(on_sample);
+    dem::Observer* const observers[] = {writer.get(), &stream};
+    const dem::RunOutcome run =
+        simulation->run(observers, stop, &checkpoints, spec.checkpoint_every_steps);
+    if (!checkpoints.error().empty())
+      spdlog::warn("{}: last checkpoint failed: {}", spec.name, checkpoints.error());
+    switch (run.end) {
+      case dem::RunEnd::kDuration: outcome.end = JobEnd::kSucceeded; break;
+      case dem::RunEnd::kCancelled: outcome.end = JobEnd::kCancelled; break;
+      case dem::RunEnd::kFailed:
+        outcome.end = JobEnd::kFailed;
+        outcome.error = run.message;
+        break;
+    }
+    if (!writer->error().empty()) {
+      outcome.end = JobEnd::kFailed;
+      outcome.error = (outcome.error.empty() ? "" : outcome.error + "; ") +
+                      "writing the result file: " + writer->error();
+    }
+  } catch (const std::exception& e) {
+    outcome.end = JobEnd::kFailed;
+    outcome.error = e.what();
+  }
+  return outcome;
+}
+
+}  // namespace dem::service
