@@ -5,7 +5,12 @@ add_library(dem_engine STATIC
   src/initial_packing.cpp
   src/neighbor_list.cpp
   src/simulation.cpp
-  src/checkpoint.cpp)
+  src/checkpoint.cpp
+  src/observables/volume.cpp
+  src/observables/profiles.cpp
+  src/observables/steady_state.cpp
+  src/observables/regime.cpp
+  src/observables/flow_observer.cpp)
 target_include_directories(dem_engine PUBLIC include PRIVATE src)
 target_link_libraries(dem_engine PUBLIC Eigen3::Eigen Threads::Threads)
 if(OpenMP_CXX_FOUND)

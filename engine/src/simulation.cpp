@@ -21,6 +21,13 @@ namespace {
 // The walls of the channel, each a plane with the unit normal pointing into the channel.
 enum Wall : int { kBase = 0, kLeft = 1, kRight = 2, kWallCount = 3 };
 
+// The first outcome an observer asks for (Observer::requested_end), if any.
+std::optional<RunOutcome> requested_end(std::span<Observer* const> observers) {
+  for (const Observer* o : observers)
+    if (std::optional<RunOutcome> end = o->requested_end()) return end;
+  return std::nullopt;
+}
+
 std::string describe(std::uint64_t step, double time) {
   std::ostringstream s;
   s << "step " << step << ", t = " << time;
@@ -815,6 +822,10 @@ RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token
       last_time = now;
       last_step = step_;
       for (Observer* o : observers) o->on_sample(*this, s);
+      if (const std::optional<RunOutcome> end = requested_end(observers)) {
+        outcome = *end;  // an observer ends the run (stop = until_steady)
+        break;
+      }
     }
     if (checkpoint_every && step_ % checkpoint_every == 0 && step_ < total) write_checkpoint();
   }

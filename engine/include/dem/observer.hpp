@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "dem/vec.hpp"
@@ -40,7 +41,10 @@ struct Sample {
   EnergyAudit energy;
 };
 
-enum class RunEnd { kDuration, kCancelled, kFailed };
+// kSteadyWindowComplete and kMaxTimeBeforeSteady end runs with stop = until_steady
+// (observables::FlowObserver): the stationary window was averaged in full, or the maximum time
+// (duration) came first.
+enum class RunEnd { kDuration, kCancelled, kFailed, kSteadyWindowComplete, kMaxTimeBeforeSteady };
 
 struct RunOutcome {
   RunEnd end = RunEnd::kDuration;
@@ -62,6 +66,9 @@ class Observer {
   // every sample up to its step (the result writer flushes).
   virtual void on_checkpoint(const Simulation&) {}
   virtual void on_sample(const Simulation& sim, const Sample& sample) = 0;
+  // Run control: asked after every sample, once all observers have had on_sample. An outcome
+  // ends the run there with it (the first observer that returns one wins), then on_finish.
+  virtual std::optional<RunOutcome> requested_end() const { return std::nullopt; }
   // Called once at the end, whatever ended the run; the state is the last one computed.
   virtual void on_finish(const Simulation&, const RunOutcome&) {}
 };

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "dem/materials.hpp"
+#include "dem/observables/config.hpp"
 #include "dem/vec.hpp"
 
 namespace dem {
@@ -50,6 +51,10 @@ struct Scene {
   std::uint64_t seed = 1;
   double neighbor_skin = 0.2;     // Verlet skin, D
   unsigned threads = 1;
+
+  // What a run measures beyond the samples, and how it ends (stop = duration or until_steady):
+  // observables::FlowObserver reads it.
+  observables::ObservablesConfig observables;
 
   // Blow-up detection: an overlap deeper than this fraction of the pair's mean diameter stops
   // the run (the linear law means nothing there, and centres can pass through each other).

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "dem/simulation.hpp"
+#include "observables_writer.hpp"
 
 namespace dem::io {
 namespace {
@@ -125,6 +126,8 @@ const char* run_end_name(RunEnd end) {
     case RunEnd::kDuration: return "duration";
     case RunEnd::kCancelled: return "cancelled";
     case RunEnd::kFailed: return "failed";
+    case RunEnd::kSteadyWindowComplete: return "steady_window_complete";
+    case RunEnd::kMaxTimeBeforeSteady: return "max_time_before_steady";
   }
   return "unknown";
 }
@@ -145,6 +148,7 @@ struct ResultWriter::Impl {
 
   std::uint64_t written = 0;
   std::string error;
+  double next_snapshot = 0;  // time of the next grain snapshot
 
   void buffer(const Sample& s) {
     pending_time.push_back(s.time);
@@ -331,10 +335,17 @@ void ResultWriter::on_start(const Simulation& sim, const Sample& first) {
   on_sample(sim, first);
 }
 
-void ResultWriter::on_sample(const Simulation&, const Sample& sample) {
+void ResultWriter::on_sample(const Simulation& sim, const Sample& sample) {
   impl_->guarded([&] {
     impl_->buffer(sample);
     if (impl_->pending_time.size() >= impl_->metadata.flush_every) impl_->flush();
+    // Grain snapshots every observables.snapshot_interval (/snapshots, docs/result-file.md).
+    const double every = sim.scene().observables.snapshot_interval;
+    if (every > 0 && sample.time >= impl_->next_snapshot - 1e-9 * std::max(1.0, sample.time)) {
+      write_snapshot(impl_->file, sim);
+      while (impl_->next_snapshot <= sample.time + 1e-9 * std::max(1.0, sample.time))
+        impl_->next_snapshot += every;
+    }
   });
 }
 
@@ -347,6 +358,7 @@ void ResultWriter::on_finish(const Simulation& sim, const RunOutcome& outcome) {
     Impl& m = *impl_;
     m.flush();
     if (m.metadata.write_grain_states) m.write_grains("final", sim);
+    if (m.metadata.observables) write_observables(m.file, m.metadata.observables->summary());
     write_string_attribute(m.file, "end", run_end_name(outcome.end));
     write_string_attribute(m.file, "error", outcome.message);
     m.file.flush(H5F_SCOPE_GLOBAL);

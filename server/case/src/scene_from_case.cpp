@@ -238,6 +238,59 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   check("run.neighbor_skin", "neighbor_skin", s.neighbor_skin, Bound{0, false}, Bound{1, true},
         "D");
 
+  // Run control and observables (engine/include/dem/observables/config.hpp).
+  observables::ObservablesConfig& obs = s.observables;
+  if (run.has_stop()) {
+    if (run.stop() == "duration") {
+      obs.stop = observables::StopMode::kDuration;
+    } else if (run.stop() == "until_steady") {
+      obs.stop = observables::StopMode::kUntilSteady;
+    } else {
+      const std::string shown =
+          run.stop().size() > 40 ? run.stop().substr(0, 40) + "..." : run.stop();
+      throw CaseError("run.stop", "\"" + shown + "\" is not a stop mode; allowed: \"duration\", "
+                                  "\"until_steady\"");
+    }
+  }
+  obs.average_window = value_or(run.has_average_window(), run.average_window(), 300.0);
+  check("run.average_window", "average_window", obs.average_window, Bound{0, false}, {},
+        "sqrt(D/g)");
+  const dem::v1::Observables& o = c.observables();
+  obs.bin_height = value_or(o.has_bin_height(), o.bin_height(), 0.5);
+  check("observables.bin_height", "bin_height", obs.bin_height, Bound{0.01, true}, Bound{10, true},
+        "D");
+  obs.map_bin = value_or(o.has_map_bin(), o.map_bin(), 1.0);
+  check("observables.map_bin", "map_bin", obs.map_bin, Bound{0.05, true}, Bound{s.width, true},
+        "D; scene.width = " + format_number(s.width));
+  // The study's 2 D, or half the width of a narrower channel.
+  obs.centre_half_width =
+      value_or(o.has_centre_half_width(), o.centre_half_width(), std::min(2.0, s.width / 2));
+  check("observables.centre_half_width", "centre_half_width", obs.centre_half_width,
+        Bound{0, false}, Bound{s.width / 2, true}, "D; at most scene.width / 2");
+  obs.snapshot_interval = value_or(o.has_snapshot_interval(), o.snapshot_interval(), 0.0);
+  if (obs.snapshot_interval != 0)
+    check("observables.snapshot_interval", "snapshot_interval", obs.snapshot_interval,
+          Bound{s.sample_interval, true}, {},
+          "0 for none, else at least run.sample_interval = " + format_number(s.sample_interval));
+  obs.profile_interval = value_or(o.has_profile_interval(), o.profile_interval(), 0.0);
+  if (obs.profile_interval != 0)
+    check("observables.profile_interval", "profile_interval", obs.profile_interval,
+          Bound{s.sample_interval, true}, {},
+          "0 for none, else at least run.sample_interval = " + format_number(s.sample_interval));
+  obs.steady.window = value_or(o.has_steady_window(), o.steady_window(), 20.0);
+  check("observables.steady_window", "steady_window", obs.steady.window,
+        Bound{s.sample_interval, true}, {},
+        "at least run.sample_interval = " + format_number(s.sample_interval));
+  obs.steady.tolerance = value_or(o.has_steady_tolerance(), o.steady_tolerance(), 0.01);
+  check("observables.steady_tolerance", "steady_tolerance", obs.steady.tolerance, Bound{0, false},
+        Bound{1, true});
+  obs.steady.windows = o.has_steady_windows() ? o.steady_windows() : 3;
+  check("observables.steady_windows", "steady_windows", obs.steady.windows, Bound{1, true},
+        Bound{1000, true});
+  obs.block_time = value_or(o.has_block_time(), o.block_time(), 5.0);
+  check("observables.block_time", "block_time", obs.block_time, Bound{s.sample_interval, true}, {},
+        "at least run.sample_interval = " + format_number(s.sample_interval));
+
   // Materials.
   s.grain_grain =
       material_from_case(c.materials().grain_grain(), "materials.grain_grain", kStudyGrainGrain);

@@ -9,6 +9,10 @@
 
 #include "dem/observer.hpp"
 
+namespace dem::observables {
+class FlowObserver;
+}
+
 namespace dem::io {
 
 // Units of every number in the file (physics.md), written as the root attribute `units`.
@@ -24,6 +28,9 @@ struct ResultMetadata {
   // Write the start state and the last state of the grains (/grains/initial, /grains/final),
   // so that a run can be reproduced or continued from its file.
   bool write_grain_states = true;
+  // The run's observables (attached to the same run): /profiles, /maps and /summary are
+  // written from its summary at the end. Not owned; may be null (no such groups).
+  const observables::FlowObserver* observables = nullptr;
 };
 
 class ResultFileError : public std::runtime_error {

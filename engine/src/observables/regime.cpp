@@ -1,0 +1,83 @@
+#include "dem/observables/regime.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace dem::observables {
+
+const char* regime_name(Regime regime) {
+  switch (regime) {
+    case Regime::kUnidirectional: return "unidirectional";
+    case Regime::kRolls: return "rolls";
+    case Regime::kSupported: return "supported";
+    case Regime::kUnknown: return "unknown";
+  }
+  return "unknown";
+}
+
+RegimeQuantities regime_quantities(const HeightProfiles& p, const CrossSectionMaps& m,
+                                   double width, double centre_half_width,
+                                   const RegimeThresholds& th) {
+  RegimeQuantities q;
+  const auto& phi = p.centre.phi;
+  double sum = 0, moment = 0;
+  for (std::size_t k = 0; k < phi.size(); ++k) {
+    sum += phi[k];
+    moment += phi[k] * p.z[k];
+    if (phi[k] > q.phi_max) {
+      q.phi_max = phi[k];
+      q.z_phi_max = p.z[k];
+    }
+  }
+  if (sum <= 0) return q;
+  q.bed_height = 2 * moment / sum;
+  q.peak_height = q.z_phi_max / q.bed_height;
+  double base = 0;
+  std::size_t base_bins = 0;
+  for (std::size_t k = 0; k < phi.size(); ++k)
+    if (p.z[k] <= th.base_layer) {
+      base += phi[k];
+      ++base_bins;
+    }
+  q.phi_base = base_bins ? base / static_cast<double>(base_bins) : 0;
+  q.base_ratio = q.phi_max > 0 ? q.phi_base / q.phi_max : 0;
+
+  const std::size_t ny = m.y.size(), nz = m.z.size();
+  double wall = 0, core = 0, w_vx = 0, w_sec = 0, w_all = 0;
+  std::size_t wall_cells = 0, core_cells = 0;
+  for (std::size_t iz = 0; iz < nz; ++iz)
+    for (std::size_t iy = 0; iy < ny; ++iy) {
+      const std::size_t c = iz * ny + iy;
+      const double f = m.phi[c], y = m.y[iy];
+      if (m.z[iz] <= q.bed_height) {
+        if (y <= th.wall_layer || y >= width - th.wall_layer) {
+          wall += f;
+          ++wall_cells;
+        }
+        if (std::abs(y - 0.5 * width) <= centre_half_width) {
+          core += f;
+          ++core_cells;
+        }
+      }
+      if (f >= th.min_phi && std::isfinite(m.vx[c])) {
+        w_all += f;
+        w_vx += f * std::abs(m.vx[c]);
+        w_sec += f * (m.vy[c] * m.vy[c] + m.vz[c] * m.vz[c]);
+      }
+    }
+  q.phi_wall = wall_cells ? wall / static_cast<double>(wall_cells) : 0;
+  q.phi_core = core_cells ? core / static_cast<double>(core_cells) : 0;
+  q.wall_ratio = q.phi_core > 0 ? q.phi_wall / q.phi_core : 0;
+  if (w_all > 0 && w_vx > 0) q.secondary_strength = std::sqrt(w_sec / w_all) / (w_vx / w_all);
+  return q;
+}
+
+Regime classify(const RegimeQuantities& q, const RegimeThresholds& th) {
+  if (!(q.phi_max > 0) || !(q.bed_height > 0)) return Regime::kUnknown;
+  if (q.base_ratio < th.supported_base_ratio && q.peak_height > th.supported_peak_height)
+    return Regime::kSupported;
+  if (q.secondary_strength > th.rolls_secondary_strength) return Regime::kRolls;
+  return Regime::kUnidirectional;
+}
+
+}  // namespace dem::observables

@@ -1,0 +1,146 @@
+// The result file's observables (issue 6): /profiles, /maps, /summary, /snapshots and the
+// `end` of a run stopped by the steady criterion (docs/result-file.md).
+#include <H5Cpp.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "dem/io/result_writer.hpp"
+#include "dem/observables/flow_observer.hpp"
+#include "dem/simulation.hpp"
+
+namespace dem::io {
+namespace {
+
+std::filesystem::path temp_file(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("dem_io_observables_test_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  return dir / name;
+}
+
+std::string string_attribute(const H5::H5Object& where, const char* name) {
+  const H5::Attribute a = where.openAttribute(name);
+  std::string value;
+  a.read(a.getStrType(), value);
+  return value;
+}
+
+double double_attribute(const H5::H5Object& where, const char* name) {
+  double v = 0;
+  where.openAttribute(name).read(H5::PredType::NATIVE_DOUBLE, &v);
+  return v;
+}
+
+std::vector<hsize_t> shape(const H5::H5File& f, const std::string& path) {
+  const H5::DataSpace space = f.openDataSet(path).getSpace();
+  std::vector<hsize_t> dims(static_cast<std::size_t>(space.getSimpleExtentNdims()));
+  space.getSimpleExtentDims(dims.data());
+  return dims;
+}
+
+// 150 grains dropped in a narrow channel at 30 degrees (they land within about 2 time units).
+Scene small_scene() {
+  Scene s;
+  s.length = 6;
+  s.width = 5;
+  s.inclination = 30 * std::numbers::pi / 180;
+  s.grain_count = 150;
+  s.seed = 3;
+  s.dt = 1e-4;
+  s.duration = 2.0;
+  s.sample_interval = 0.1;
+  s.observables.snapshot_interval = 0.5;
+  s.observables.block_time = 0.5;
+  return s;
+}
+
+TEST(ObservablesResult, FileHasTheProfilesMapsSummaryAndSnapshots) {
+  const Scene scene = small_scene();
+  const auto path = temp_file("observables.h5");
+  {
+    Simulation sim(scene);
+    observables::FlowObserver flow(scene);
+    ResultWriter writer(path.string(), {.case_json = "{}", .code_version = "test",
+                                        .observables = &flow});
+    Observer* const observers[] = {&flow, &writer};
+    const RunOutcome outcome = sim.run(observers);
+    ASSERT_EQ(outcome.end, RunEnd::kDuration);
+    ASSERT_EQ(writer.error(), "");
+  }
+  H5::H5File f(path.string(), H5F_ACC_RDONLY);
+  EXPECT_EQ(string_attribute(f, "end"), "duration");
+  const hsize_t nz = shape(f, "profiles/z").at(0);
+  EXPECT_GT(nz, 4u);
+  for (const char* name : {"profiles/vx", "profiles/vy", "profiles/vz", "profiles/phi",
+                           "profiles/full_width/vx", "profiles/full_width/vy",
+                           "profiles/full_width/vz", "profiles/full_width/phi"})
+    EXPECT_EQ(shape(f, name), std::vector<hsize_t>{nz}) << name;
+  const hsize_t my = shape(f, "maps/y").at(0), mz = shape(f, "maps/z").at(0);
+  EXPECT_EQ(my, 5u);  // W = 5, bins of 1 D
+  for (const char* name : {"maps/phi", "maps/vx", "maps/vy", "maps/vz"})
+    EXPECT_EQ(shape(f, name), (std::vector<hsize_t>{mz, my})) << name;
+  // The full-width phi integrates to the grains' volume: sum phi dz L W = N pi / 6.
+  std::vector<double> phi(nz);
+  f.openDataSet("profiles/full_width/phi").read(phi.data(), H5::PredType::NATIVE_DOUBLE);
+  double volume = 0;
+  for (double p : phi) volume += p * 0.5 * scene.length * scene.width;
+  EXPECT_NEAR(volume, 150 * std::numbers::pi / 6, 1e-9 * volume);
+
+  const H5::Group summary = f.openGroup("summary");
+  for (const char* a : {"V_L", "V_L_std", "V_L_stderr", "tau", "tau_error", "t_steady",
+                        "phi_max", "z_phi_max", "window_begin", "window_end", "window_length",
+                        "bed_height", "peak_height", "base_ratio", "wall_ratio",
+                        "secondary_strength"})
+    EXPECT_TRUE(summary.attrExists(a)) << a;
+  const std::string regime = string_attribute(summary, "regime");
+  EXPECT_TRUE(regime == "unidirectional" || regime == "rolls" || regime == "supported") << regime;
+  EXPECT_EQ(string_attribute(summary, "stop"), "duration");
+  EXPECT_NEAR(double_attribute(summary, "window_length"), 1.0, 1e-9);  // not steady: half the run
+  EXPECT_GT(double_attribute(summary, "phi_max"), 0.1);
+
+  const H5::Group snapshots = f.openGroup("snapshots");
+  EXPECT_EQ(snapshots.getNumObjs(), 5u);  // t = 0, 0.5, 1, 1.5, 2
+  EXPECT_EQ(shape(f, "snapshots/step_000000010000"), (std::vector<hsize_t>{150, 10}));
+  EXPECT_NEAR(double_attribute(f.openDataSet("snapshots/step_000000010000"), "time"), 1.0, 1e-12);
+  std::filesystem::remove(path);
+}
+
+TEST(ObservablesResult, UntilSteadyEndIsWritten) {
+  // No gravity, grains at rest: V and KE are stationary at once; the run ends a window later.
+  Scene scene = small_scene();
+  scene.gravity = 0;
+  scene.duration = 10;
+  scene.observables.snapshot_interval = 0;
+  scene.observables.stop = observables::StopMode::kUntilSteady;
+  scene.observables.steady.window = 0.5;
+  scene.observables.steady.windows = 1;
+  scene.observables.average_window = 1;
+  const auto path = temp_file("until_steady.h5");
+  double end_time = 0;
+  {
+    Simulation sim(scene);
+    observables::FlowObserver flow(scene);
+    ResultWriter writer(path.string(), {.case_json = "{}", .code_version = "test",
+                                        .observables = &flow});
+    Observer* const observers[] = {&flow, &writer};
+    EXPECT_EQ(sim.run(observers).end, RunEnd::kSteadyWindowComplete);
+    end_time = sim.time();
+  }
+  EXPECT_NEAR(end_time, 2.0, 1e-9);  // windows [0, 0.5) and [0.5, 1) pass at t = 1, + 1
+  H5::H5File f(path.string(), H5F_ACC_RDONLY);
+  EXPECT_EQ(string_attribute(f, "end"), "steady_window_complete");
+  const H5::Group summary = f.openGroup("summary");
+  EXPECT_NEAR(double_attribute(summary, "t_steady"), 1.0, 1e-9);
+  EXPECT_NEAR(double_attribute(summary, "window_length"), 1.0, 1e-9);
+  EXPECT_EQ(string_attribute(summary, "stop"), "until_steady");
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace dem::io
