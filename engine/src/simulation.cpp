@@ -974,6 +974,9 @@ void Simulation::restore(const SimulationState& s) {
   GrainArrays at_build = g;
   at_build.x = s.x_at_build, at_build.y = s.y_at_build, at_build.z = s.z_at_build;
   m.neighbors.restore(at_build, s.neighbor_builds);
+  // The force loop's thread partition is keyed on the build count and was made for the list
+  // the constructor built: redo it for this one (builds() >= 1 here, never 0).
+  m.partitioned_build = 0;
   const auto offsets = m.neighbors.offsets();
   const auto partners = m.neighbors.partners();
   if (partners.size() != s.neighbor_pairs)

@@ -38,6 +38,10 @@ Scene flowing_scene() {
   return s;
 }
 
+std::uint64_t scene_steps(const Scene& s) {
+  return static_cast<std::uint64_t>(std::llround(s.duration / s.dt));
+}
+
 // Every number of the state, compared by bytes (== would call +0 and -0 equal).
 void expect_bitwise_equal(const SimulationState& a, const SimulationState& b) {
   EXPECT_EQ(a.step, b.step);
@@ -295,6 +299,37 @@ TEST(Checkpoint, ResumeFromAnyStepIsBitwiseIdentical) {
   expect_same_samples(r.samples, std::vector<Sample>(ref.samples.end() - r.samples.size(),
                                                      ref.samples.end()));
   expect_bitwise_equal(r.final_state, ref.final_state);
+}
+
+// With two threads (the force loop's partition of the list is rebuilt with the list), resumed
+// before the first rebuild of the list and after: identical to the uninterrupted run with two
+// threads, 6000 steps on. Short: OpenMP barriers are slow on
+// an oversubscribed machine.
+TEST(Checkpoint, TwoThreadsResumeIsBitwiseIdentical) {
+  Scene scene = flowing_scene();
+  scene.threads = 2;
+  scene.duration = 0.6;
+  Simulation reference_run(scene);
+  reference_run.step(scene_steps(scene));
+  const SimulationState expected = reference_run.checkpoint();
+  test::report("neighbour_list_builds_two_threads", static_cast<double>(expected.neighbor_builds));
+  EXPECT_GT(expected.neighbor_builds, 1u);  // rebuilt after both resume points
+  for (const std::uint64_t at : {std::uint64_t{300}, std::uint64_t{3210}}) {
+    SCOPED_TRACE("resumed at step " + std::to_string(at));
+    const fs::path file = temp_path("threads.h5");
+    {
+      Simulation sim(scene);
+      sim.step(at);
+      if (at == 300) {
+        EXPECT_EQ(sim.neighbor_rebuilds(), 1u);
+      }
+      io::write_checkpoint_file(file, sim.checkpoint());
+    }
+    Simulation resumed(scene, io::read_checkpoint_file(file));
+    EXPECT_EQ(resumed.checkpoint().threads, 2u);
+    resumed.step(scene_steps(scene) - at);
+    expect_bitwise_equal(resumed.checkpoint(), expected);
+  }
 }
 
 TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
