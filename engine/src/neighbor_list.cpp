@@ -66,6 +66,7 @@ void NeighborList::build(const GrainArrays& g) {
 
   // Distinct neighbour columns in x and rows in y (fewer than three cells must not be visited twice).
   pairs_.clear();
+  pairs_.reserve(partners_.capacity() + partners_.capacity() / 8);  // about the last list's size
   const std::size_t cells = cell_keys_.size();
   for (std::size_t c = 0; c < cells; ++c) {
     const std::uint64_t key = cell_keys_[c];
@@ -115,6 +116,12 @@ void NeighborList::build(const GrainArrays& g) {
   for (const auto& [i, j] : pairs_) partners_[row_count_[i]++] = j;
   for (std::size_t i = 0; i < n; ++i)
     std::sort(partners_.begin() + offsets_[i], partners_.begin() + offsets_[i + 1]);
+
+  // The scratch of a build is half the list's memory again: give it back (a rebuild every few
+  // dozen steps reallocates it at a cost the build itself dwarfs).
+  for (auto* v : {&order_, &row_count_, &cell_start_}) std::vector<std::uint32_t>().swap(*v);
+  for (auto* v : {&keys_, &cell_keys_}) std::vector<std::uint64_t>().swap(*v);
+  decltype(pairs_)().swap(pairs_);
 
   // A grain moves less than half the skin before the next build: farther than R + skin/2 from
   // a wall now, it cannot touch it before then. The margin is a whole skin.

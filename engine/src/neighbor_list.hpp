@@ -46,6 +46,11 @@ class NeighborList {
   std::uint64_t builds() const { return builds_; }
   double skin() const { return skin_; }
   std::size_t bytes() const;  // held, scratch included
+  // Frees the previous list once the contact history has been carried over from it.
+  void release_previous() {
+    std::vector<std::uint32_t>().swap(previous_offsets_);
+    std::vector<std::uint32_t>().swap(previous_partners_);
+  }
   // Grains whose centre was, at the last build, within R + skin of the plane z = 0 (wall 0),
   // y = 0 (1) or y = W (2), ascending: until the next build only they can touch that wall.
   std::span<const std::uint32_t> near_wall(int wall) const { return near_wall_[wall]; }

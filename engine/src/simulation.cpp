@@ -1,6 +1,7 @@
 #include "dem/simulation.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <span>
@@ -204,6 +205,8 @@ std::size_t Simulation::state_bytes() const {
   add(g.x, g.y, g.z, g.vx, g.vy, g.vz, g.wx, g.wy, g.wz, g.fx, g.fy, g.fz, g.tx, g.ty, g.tz,
       g.radius, g.mass, g.inv_mass, g.inv_inertia);
   add(m.pair_springs, m.wall_springs, m.dnx, m.dny, m.dnz, m.ftx, m.fty, m.ftz);
+  for (const Impl::Spill& s : m.spills)
+    for (const auto& v : s.values) add(v);
   return bytes + m.neighbors.bytes();
 }
 
@@ -292,21 +295,41 @@ void Simulation::compute_forces_impl(bool advance) {
       const double wxi = g.wx[i], wyi = g.wy[i], wzi = g.wz[i];
       double fxi = 0, fyi = 0, fzi = 0, dnxi = 0, dnyi = 0, dnzi = 0;
       double ftxi = 0, ftyi = 0, ftzi = 0, txi = 0, tyi = 0, tzi = 0;
-      for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
+      // Two passes over each row: the first, branch-free, finds the pairs in contact (about
+      // half of a dense bed's list, in no predictable pattern) and drops the springs of the
+      // others; the second evaluates the contacts only.
+      constexpr std::uint32_t kChunk = 32;
+      std::uint32_t touching[kChunk];
+      for (std::uint32_t k0 = offsets[i]; k0 < offsets[i + 1]; k0 += kChunk) {
+        const std::uint32_t k1 = std::min(k0 + kChunk, offsets[i + 1]);
+        std::uint32_t count = 0;
+        for (std::uint32_t k = k0; k < k1; ++k) {
+          const std::uint32_t j = partners[k];
+          double rx = xi - g.x[j];
+          // |rx| < L: the nearest image is at most one period away (as rx - L round(rx/L)).
+          rx = rx > half_length ? rx - length : (rx < -half_length ? rx + length : rx);
+          const double ry = yi - g.y[j], rz = zi - g.z[j];
+          const double reach = ri + g.radius[j];
+          const bool touch = rx * rx + ry * ry + rz * rz < reach * reach;
+          touching[count] = k;
+          count += touch;
+          if constexpr (kGrainFriction && GrainLaw == TangentialLaw::kHistory) {
+            // An open contact loses its history (and the energy left in its spring, which the
+            // audit counts as lost). A bit mask keeps it branch-free and the zero +0.
+            const std::uint64_t keep = std::uint64_t{0} - static_cast<std::uint64_t>(touch);
+            double* spring = pair_springs[k].data();
+            for (int c = 0; c < 3; ++c)
+              spring[c] = std::bit_cast<double>(std::bit_cast<std::uint64_t>(spring[c]) & keep);
+          }
+        }
+      for (std::uint32_t q = 0; q < count; ++q) {
+        const std::uint32_t k = touching[q];
         const std::uint32_t j = partners[k];
         double rx = xi - g.x[j];
-        // |rx| < L: the nearest image is at most one period away (same as rx - L round(rx/L)).
         rx = rx > half_length ? rx - length : (rx < -half_length ? rx + length : rx);
         const double ry = yi - g.y[j], rz = zi - g.z[j];
         const double reach = ri + g.radius[j];
         const double dist2 = rx * rx + ry * ry + rz * rz;
-        if (dist2 >= reach * reach) {
-          // The contact opened: its history is dropped (and the energy left in its spring with
-          // it, which the audit counts as lost).
-          if constexpr (kGrainFriction && GrainLaw == TangentialLaw::kHistory)
-            pair_springs[k].setZero();
-          continue;
-        }
         const double dist = std::sqrt(dist2);
         const double overlap = reach - dist;
         const double inv_dist = 1 / dist;
@@ -344,36 +367,33 @@ void Simulation::compute_forces_impl(bool advance) {
             double sx = spring.x(), sy = spring.y(), sz = spring.z();
             // Keep the spring in the current tangent plane, preserving its length (the contact
             // frame rotates), then add this step's tangential displacement.
+            // Branch-free: a new contact's zero spring stays zero.
             const double old2 = sx * sx + sy * sy + sz * sz;
-            if (old2 > 0) {
-              const double s_n = sx * nx + sy * ny + sz * nz;
-              sx -= s_n * nx, sy -= s_n * ny, sz -= s_n * nz;
-              const double projected2 = sx * sx + sy * sy + sz * sz;
-              if (projected2 > 0) {
-                const double scale = std::sqrt(old2 / projected2);
-                sx *= scale, sy *= scale, sz *= scale;
-              }
-            }
+            const double s_n = sx * nx + sy * ny + sz * nz;
+            sx -= s_n * nx, sy -= s_n * ny, sz -= s_n * nz;
+            const double projected2 = sx * sx + sy * sy + sz * sz;
+            const double rotate =
+                projected2 > 0 ? std::sqrt(old2 / (projected2 > 0 ? projected2 : 1.0)) : 1.0;
+            sx *= rotate, sy *= rotate, sz *= rotate;
             sx += vtx * dt, sy += vty * dt, sz += vtz * dt;
             tfx = -c.k_t * sx - c.gamma_t * vtx;
             tfy = -c.k_t * sy - c.gamma_t * vty;
             tfz = -c.k_t * sz - c.gamma_t * vtz;
             const double f_max = c.mu * std::abs(f_n);
             const double ft2 = tfx * tfx + tfy * tfy + tfz * tfz;
-            if (ft2 > f_max * f_max) {
-              // Sliding: cap at Coulomb, reset the spring to -k_t xi - gamma_t v_t = F_t.
-              const double scale = f_max / std::sqrt(ft2);
-              tfx *= scale, tfy *= scale, tfz *= scale;
-              if (c.k_t > 0) {
-                sx = -(tfx + c.gamma_t * vtx) / c.k_t;
-                sy = -(tfy + c.gamma_t * vty) / c.k_t;
-                sz = -(tfz + c.gamma_t * vtz) / c.k_t;
-              } else {
-                sx = sy = sz = 0;
-              }
-            } else {
-              sums.tangential_damping += c.gamma_t * (vtx * vtx + vty * vty + vtz * vtz) * dt;
-            }
+            // Sliding: cap at Coulomb, reset the spring to -k_t xi - gamma_t v_t = F_t (no spring
+            // to keep when k_t = 0). Both outcomes are computed and one is selected: whether a
+            // contact slides is not predictable, and a mispredicted branch costs more.
+            const bool sliding = ft2 > f_max * f_max;
+            const double cap = f_max / std::sqrt(ft2 > 0 ? ft2 : 1.0);
+            const double scale = sliding ? cap : 1.0;
+            tfx *= scale, tfy *= scale, tfz *= scale;
+            const double reset = c.k_t > 0 ? -1.0 / c.k_t : 0.0;
+            sx = sliding ? (tfx + c.gamma_t * vtx) * reset : sx;
+            sy = sliding ? (tfy + c.gamma_t * vty) * reset : sy;
+            sz = sliding ? (tfz + c.gamma_t * vtz) * reset : sz;
+            sums.tangential_damping +=
+                sliding ? 0.0 : c.gamma_t * (vtx * vtx + vty * vty + vtz * vtz) * dt;
             const double spring_energy = 0.5 * c.k_t * (sx * sx + sy * sy + sz * sz);
             sums.springs += spring_energy;
             sums.elastic += spring_energy;  // elastic energy: normal and tangential springs
@@ -397,6 +417,7 @@ void Simulation::compute_forces_impl(bool advance) {
           txi -= ri * ax, tyi -= ri * ay, tzi -= ri * az;
         }
         add_to_j(j, fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, ax, ay, az);
+      }
       }
       g.fx[i] += fxi, g.fy[i] += fyi, g.fz[i] += fzi;
       m.dnx[i] += dnxi, m.dny[i] += dnyi, m.dnz[i] += dnzi;
@@ -671,6 +692,7 @@ void Simulation::step(std::uint64_t count) {
     if (m.neighbors.needs_rebuild(g)) {
       m.neighbors.build(g);
       carry_contact_history();
+      m.neighbors.release_previous();
     }
     compute_forces(/*advance=*/true);
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
