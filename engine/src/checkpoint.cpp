@@ -22,10 +22,8 @@ class Fnv1a {
   }
   // Numbers by their bit patterns: two scenes are the same case only if every double is.
   template <typename T>
-    requires std::is_arithmetic_v<T>
-  void add(T value) {
-    bytes(&value, sizeof value);
-  }
+  requires std::is_arithmetic_v<T>
+  void add(T value) { bytes(&value, sizeof value); }
   template <typename T>
   void add(const std::vector<T>& values) {
     add(static_cast<std::uint64_t>(values.size()));
@@ -125,13 +123,37 @@ std::uint64_t state_checksum(const SimulationState& s) {
   h.add(s.scene.inclination);
   h.add(s.step);
   h.add(s.threads);
-  for (const auto* v : {&s.x, &s.y, &s.z, &s.vx, &s.vy, &s.vz, &s.wx, &s.wy, &s.wz,
-                        &s.diameter, &s.fx, &s.fy, &s.fz, &s.tx, &s.ty, &s.tz,
-                        &s.dissipative_normal_x, &s.dissipative_normal_y,
-                        &s.dissipative_normal_z, &s.tangential_x, &s.tangential_y,
-                        &s.tangential_z, &s.x_at_build, &s.y_at_build, &s.z_at_build,
-                        &s.spring_x, &s.spring_y, &s.spring_z, &s.wall_spring_x,
-                        &s.wall_spring_y, &s.wall_spring_z})
+  for (const auto* v : {&s.x,
+                        &s.y,
+                        &s.z,
+                        &s.vx,
+                        &s.vy,
+                        &s.vz,
+                        &s.wx,
+                        &s.wy,
+                        &s.wz,
+                        &s.diameter,
+                        &s.fx,
+                        &s.fy,
+                        &s.fz,
+                        &s.tx,
+                        &s.ty,
+                        &s.tz,
+                        &s.dissipative_normal_x,
+                        &s.dissipative_normal_y,
+                        &s.dissipative_normal_z,
+                        &s.tangential_x,
+                        &s.tangential_y,
+                        &s.tangential_z,
+                        &s.x_at_build,
+                        &s.y_at_build,
+                        &s.z_at_build,
+                        &s.spring_x,
+                        &s.spring_y,
+                        &s.spring_z,
+                        &s.wall_spring_x,
+                        &s.wall_spring_y,
+                        &s.wall_spring_z})
     h.add(*v);
   h.add(s.neighbor_builds);
   h.add(s.neighbor_pairs);

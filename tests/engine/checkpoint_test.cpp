@@ -4,15 +4,16 @@
 // checkpoint written when it stopped or from an earlier periodic one (a kill -9 between two
 // checkpoints). Also: checkpoints do not perturb the run that writes them, and a checkpoint
 // of another case is refused.
+#include "dem/checkpoint.hpp"
+
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstring>
 #include <filesystem>
 #include <stop_token>
-#include <unistd.h>
 #include <vector>
 
-#include "dem/checkpoint.hpp"
 #include "dem/io/checkpoint_file.hpp"
 #include "dem/simulation.hpp"
 #include "test_util.hpp"
@@ -178,7 +179,8 @@ const Reference& reference() {
 }
 
 fs::path temp_path(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("dem_checkpoint_test_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("dem_checkpoint_test_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   return dir / name;
 }
@@ -271,8 +273,8 @@ TEST(Checkpoint, KillBetweenCheckpointsResumesFromThePeriodicOneBitwise) {
   EXPECT_GT(kept.states[2].spring_i.size(), 50u);
   EXPECT_EQ(kept.states[3].step, kStopStep);  // on the stop
   // Writing checkpoints did not perturb the run: its samples are the reference's.
-  expect_same_samples(seen, std::vector<Sample>(ref.samples.begin(),
-                                                ref.samples.begin() + seen.size()));
+  expect_same_samples(seen,
+                      std::vector<Sample>(ref.samples.begin(), ref.samples.begin() + seen.size()));
 
   // As after a kill -9 at step 56000: the last periodic checkpoint is on disk, the rest lost.
   const fs::path file = temp_path("periodic.h5");
@@ -296,8 +298,8 @@ TEST(Checkpoint, ResumeFromAnyStepIsBitwiseIdentical) {
   Resumed r = resume_and_finish(file);
   ASSERT_FALSE(r.samples.empty());
   EXPECT_EQ(r.samples.front().step, 36000u);  // the next sampling step
-  expect_same_samples(r.samples, std::vector<Sample>(ref.samples.end() - r.samples.size(),
-                                                     ref.samples.end()));
+  expect_same_samples(r.samples,
+                      std::vector<Sample>(ref.samples.end() - r.samples.size(), ref.samples.end()));
   expect_bitwise_equal(r.final_state, ref.final_state);
 }
 

@@ -1,8 +1,10 @@
 // Checkpoint files: round trip of every number, refusal (with the file's name and the reason)
 // of missing, truncated, corrupt and foreign files and of a checkpoint of another case, and the
 // atomic replacement (a leftover .tmp of a crashed write breaks nothing).
-#include <gtest/gtest.h>
+#include "dem/io/checkpoint_file.hpp"
+
 #include <H5Cpp.h>
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cstring>
@@ -10,7 +12,6 @@
 #include <fstream>
 #include <string>
 
-#include "dem/io/checkpoint_file.hpp"
 #include "dem/simulation.hpp"
 #include "io_test_util.hpp"
 

@@ -29,8 +29,8 @@ inline Scene small_flowing_scene() {
 
 // A file in a folder of this test process.
 inline std::filesystem::path temp_path(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("dem_io_test_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("dem_io_test_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   return dir / name;
 }

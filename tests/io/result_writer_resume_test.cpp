@@ -3,8 +3,8 @@
 // checkpoint file with ResultWriter::resume, ends with the same result file as an
 // uninterrupted run: every dataset of /timeseries (but the wall-clock steps_per_second),
 // /energy and /grains equal, number for number.
-#include <gtest/gtest.h>
 #include <H5Cpp.h>
+#include <gtest/gtest.h>
 
 #include <cstring>
 #include <filesystem>
@@ -117,12 +117,12 @@ TEST(ResultWriterResume, TheResumedFileEqualsTheUninterruptedOne) {
   }
 
   H5::H5File a(reference.string(), H5F_ACC_RDONLY), b(result.string(), H5F_ACC_RDONLY);
-  for (const char* name : {"timeseries/time", "timeseries/step", "timeseries/mean_velocity",
-                           "timeseries/kinetic_energy", "energy/gravity_work",
-                           "energy/kinetic_translational", "energy/kinetic_rotational",
-                           "energy/elastic", "energy/dissipated_normal_damping",
-                           "energy/dissipated_tangential_damping", "energy/dissipated_sliding",
-                           "energy/residual", "grains/initial", "grains/final"})
+  for (const char* name :
+       {"timeseries/time", "timeseries/step", "timeseries/mean_velocity",
+        "timeseries/kinetic_energy", "energy/gravity_work", "energy/kinetic_translational",
+        "energy/kinetic_rotational", "energy/elastic", "energy/dissipated_normal_damping",
+        "energy/dissipated_tangential_damping", "energy/dissipated_sliding", "energy/residual",
+        "grains/initial", "grains/final"})
     expect_same_dataset(a, b, name);
   EXPECT_EQ(read_doubles(a, "timeseries/steps_per_second").size(),
             read_doubles(b, "timeseries/steps_per_second").size());

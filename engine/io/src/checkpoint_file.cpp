@@ -159,8 +159,8 @@ class Reader {
 void fsync_path(const fs::path& path, bool directory) {
   const int fd = ::open(path.c_str(), directory ? (O_RDONLY | O_DIRECTORY) : O_RDONLY);
   if (fd < 0)
-    throw CheckpointFileError("cannot open " + path.string() + " to fsync it: " +
-                              std::strerror(errno));
+    throw CheckpointFileError("cannot open " + path.string() +
+                              " to fsync it: " + std::strerror(errno));
   const int rc = ::fsync(fd);
   const int saved = errno;
   ::close(fd);
@@ -194,7 +194,7 @@ void write_hdf5(const fs::path& path, const SimulationState& s) {
   H5::Group groups[3] = {file.createGroup("grains"), file.createGroup("neighbors"),
                          file.createGroup("springs")};
   auto group = [&](const char* name) -> H5::Group& {
-    return std::strcmp(name, "grains") == 0 ? groups[0]
+    return std::strcmp(name, "grains") == 0      ? groups[0]
            : std::strcmp(name, "neighbors") == 0 ? groups[1]
                                                  : groups[2];
   };
@@ -222,8 +222,7 @@ void write_checkpoint_file(const fs::path& path, const SimulationState& state) {
   } catch (const H5::Exception& e) {
     std::error_code ignored;
     fs::remove(tmp, ignored);
-    throw CheckpointFileError("cannot write checkpoint file " + tmp.string() + ": " +
-                              describe(e));
+    throw CheckpointFileError("cannot write checkpoint file " + tmp.string() + ": " + describe(e));
   } catch (const CheckpointFileError&) {
     std::error_code ignored;
     fs::remove(tmp, ignored);
@@ -238,8 +237,7 @@ SimulationState read_checkpoint_file(const fs::path& path) {
   if (!fs::is_regular_file(path, ec)) r.fail("no such file");
   SimulationState s;
   try {
-    if (!H5::H5File::isHdf5(path.string()))
-      r.fail("not an HDF5 file (truncated or corrupt?)");
+    if (!H5::H5File::isHdf5(path.string())) r.fail("not an HDF5 file (truncated or corrupt?)");
     std::unique_ptr<H5::H5File> opened;
     try {
       opened = std::make_unique<H5::H5File>(path.string(), H5F_ACC_RDONLY);
@@ -249,8 +247,8 @@ SimulationState read_checkpoint_file(const fs::path& path) {
     const H5::H5File& file = *opened;
     if (!file.attrExists("format") || r.string_attribute(file, "format") != kFormat)
       r.fail("not a checkpoint (no attribute format = \"dem checkpoint\")");
-    s.format_version = r.attribute<std::uint32_t>(file, "format_version",
-                                                  H5::PredType::NATIVE_UINT32);
+    s.format_version =
+        r.attribute<std::uint32_t>(file, "format_version", H5::PredType::NATIVE_UINT32);
     if (s.format_version != SimulationState::kFormatVersion)
       r.fail("format version " + std::to_string(s.format_version) + ", this program reads " +
              std::to_string(SimulationState::kFormatVersion));
@@ -277,18 +275,17 @@ SimulationState read_checkpoint_file(const fs::path& path) {
     if (exists(file, "springs/pair_i"))
       springs = static_cast<std::size_t>(
           file.openDataSet("springs/pair_i").getSpace().getSimpleExtentNpoints());
-    s.spring_i = r.array<std::uint32_t>(file, "springs/pair_i", H5::PredType::NATIVE_UINT32,
-                                        springs);
-    s.spring_j = r.array<std::uint32_t>(file, "springs/pair_j", H5::PredType::NATIVE_UINT32,
-                                        springs);
+    s.spring_i =
+        r.array<std::uint32_t>(file, "springs/pair_i", H5::PredType::NATIVE_UINT32, springs);
+    s.spring_j =
+        r.array<std::uint32_t>(file, "springs/pair_j", H5::PredType::NATIVE_UINT32, springs);
     for (const DoubleArray& a : kDoubleArrays) {
       const std::size_t expected =
           a.per_grain ? n : (std::strncmp(a.name, "wall", 4) == 0 ? 3 * n : springs);
       s.*a.member = r.array<double>(file, std::string(a.group) + "/" + a.name,
                                     H5::PredType::NATIVE_DOUBLE, expected);
     }
-    if (state_checksum(s) != checksum)
-      r.fail("checksum does not match its contents (corrupt)");
+    if (state_checksum(s) != checksum) r.fail("checksum does not match its contents (corrupt)");
   } catch (const H5::Exception& e) {
     r.fail("unreadable (truncated or corrupt?): " + describe(e));
   }
