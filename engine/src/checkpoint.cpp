@@ -164,6 +164,11 @@ std::uint64_t state_checksum(const SimulationState& s) {
                    s.dissipated_sliding, s.initial_mechanical})
     h.add(v);
   h.add(s.contacts);
+  h.add(static_cast<std::uint64_t>(s.observers.size()));
+  for (const auto& [name, values] : s.observers) {
+    h.bytes(name.data(), name.size());
+    h.add(values);
+  }
   return h.value();
 }
 

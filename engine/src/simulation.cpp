@@ -804,7 +804,9 @@ RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token
     checkpointed_at = step_;
     for (Observer* o : observers) o->on_checkpoint(*this);
     try {
-      sink->write(checkpoint());
+      SimulationState state = checkpoint();
+      for (const Observer* o : observers) o->save_state(state.observers);
+      sink->write(state);
     } catch (...) {
       // Sinks keep their own errors (checkpoint.hpp); a failed checkpoint does not end a run.
     }
@@ -921,6 +923,7 @@ Simulation::Simulation(Scene scene, const SimulationState& resume_from)
     : Simulation(resume_scene(scene, resume_from)) {
   scene_ = std::move(scene);
   restore(resume_from);
+  resumed_observer_data_ = resume_from.observers;
   resumed_ = true;
 }
 

@@ -138,6 +138,25 @@ struct Recorder : Observer {
   void on_sample(const Simulation&, const Sample& s) override { samples.push_back(s); }
 };
 
+// An observer with running state: the sum of V(t) over the samples, as a time average would
+// keep it. It travels in the checkpoint (save_state / resumed_observer_data).
+struct Averager : Observer {
+  double sum = 0;
+  double count = 0;
+  void on_sample(const Simulation&, const Sample& s) override {
+    sum += s.mean_velocity.x();
+    count += 1;
+  }
+  void save_state(ObserverData& out) const override { out["averager"] = {sum, count}; }
+  void on_resume(const Simulation& sim, const Sample&) override {
+    // Absent from checkpoints written without an Averager (those tests check the grains only).
+    const auto it = sim.resumed_observer_data().find("averager");
+    if (it == sim.resumed_observer_data().end()) return;
+    sum = it->second.at(0);
+    count = it->second.at(1);
+  }
+};
+
 // Requests a stop at the sample of a given step (the run then stops before the next step).
 struct StopAt : Observer {
   std::stop_source source;
@@ -156,6 +175,7 @@ struct KeepAll : CheckpointSink {
 
 struct Reference {
   std::vector<Sample> samples;
+  Averager averager;
   SimulationState final_state;
   std::uint64_t rebuilds = 0;
   std::size_t contacts = 0;
@@ -167,7 +187,7 @@ const Reference& reference() {
     Reference out;
     Simulation sim(flowing_scene());
     Recorder rec;
-    Observer* obs[] = {&rec};
+    Observer* obs[] = {&rec, &out.averager};
     EXPECT_EQ(sim.run(obs).end, RunEnd::kDuration);
     out.samples = rec.samples;
     out.final_state = sim.checkpoint();
@@ -190,6 +210,7 @@ struct Resumed {
   std::vector<Sample> samples;
   SimulationState final_state;
   Recorder recorder;
+  Averager averager;
 };
 Resumed resume_and_finish(const fs::path& file) {
   Resumed r;
@@ -197,7 +218,7 @@ Resumed resume_and_finish(const fs::path& file) {
   Simulation sim(flowing_scene(), state);
   EXPECT_TRUE(sim.resumed());
   EXPECT_EQ(sim.step_count(), state.step);
-  Observer* obs[] = {&r.recorder};
+  Observer* obs[] = {&r.recorder, &r.averager};
   EXPECT_EQ(sim.run(obs).end, RunEnd::kDuration);
   r.samples = r.recorder.samples;
   r.final_state = sim.checkpoint();
@@ -228,8 +249,9 @@ TEST(Checkpoint, StopCheckpointResumeIsBitwiseIdentical) {
     Simulation sim(flowing_scene());
     Recorder rec;
     StopAt stop(kStopStep);
+    Averager averager;
     io::CheckpointFileSink sink(file);
-    Observer* obs[] = {&rec, &stop};
+    Observer* obs[] = {&rec, &stop, &averager};
     const RunOutcome out = sim.run(obs, stop.source.get_token(), &sink, /*every=*/0);
     EXPECT_EQ(out.end, RunEnd::kCancelled);
     EXPECT_EQ(sim.step_count(), kStopStep);
@@ -246,6 +268,10 @@ TEST(Checkpoint, StopCheckpointResumeIsBitwiseIdentical) {
   before.insert(before.end(), r.samples.begin(), r.samples.end());
   expect_same_samples(before, ref.samples);
   expect_bitwise_equal(r.final_state, ref.final_state);
+  // The observer's running average continued where it stopped.
+  EXPECT_EQ(r.averager.count, ref.averager.count);
+  EXPECT_EQ(std::memcmp(&r.averager.sum, &ref.averager.sum, sizeof(double)), 0)
+      << r.averager.sum << " vs " << ref.averager.sum;
 }
 
 TEST(Checkpoint, KillBetweenCheckpointsResumesFromThePeriodicOneBitwise) {

@@ -39,8 +39,10 @@ void expect_refused(const fs::path& file, const std::string& part) {
 }
 
 TEST(CheckpointFile, RoundTripKeepsEveryNumber) {
-  const SimulationState a = some_state();
+  SimulationState a = some_state();
   ASSERT_GT(a.spring_i.size(), 0u);
+  a.observers["profile_vx"] = {0.5, -0.0, 1e-300};
+  a.observers["empty"] = {};
   const fs::path file = test::temp_path("round_trip.h5");
   write_checkpoint_file(file, a);
   EXPECT_FALSE(fs::exists(file.string() + ".tmp"));
@@ -52,6 +54,7 @@ TEST(CheckpointFile, RoundTripKeepsEveryNumber) {
   EXPECT_EQ(a.spring_i, b.spring_i);
   EXPECT_EQ(a.x, b.x);
   EXPECT_EQ(a.wall_spring_z, b.wall_spring_z);
+  EXPECT_EQ(a.observers, b.observers);
   EXPECT_EQ(std::memcmp(&a.gravity_work, &b.gravity_work, sizeof(double)), 0);
   // And it resumes.
   EXPECT_NO_THROW(Simulation(test::small_flowing_scene(), b));

@@ -23,12 +23,18 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
 #include "dem/scene.hpp"
 
 namespace dem {
+
+// What observers keep across a checkpoint (their running averages: time-averaged profiles,
+// steady-state windows...), as named arrays of numbers; names are the observers' to choose
+// (no '/', unique across the observers of a run). See Observer::save_state.
+using ObserverData = std::map<std::string, std::vector<double>>;
 
 // What identifies the case a checkpoint belongs to. `hash` covers everything that changes the
 // trajectory (geometry, gravity, walls, grains and start state, materials, dt, seed, skin, the
@@ -92,6 +98,10 @@ struct SimulationState {
   double dissipated_sliding = 0;
   double initial_mechanical = 0;
   std::uint64_t contacts = 0;
+
+  // The observers' running state at the checkpoint (Observer::save_state); given back to the
+  // observers of the resumed run by Simulation::resumed_observer_data().
+  ObserverData observers;
 
   std::size_t grain_count() const { return x.size(); }
 };

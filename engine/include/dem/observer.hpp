@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "dem/checkpoint.hpp"
 #include "dem/vec.hpp"
 
 namespace dem {
@@ -65,6 +66,11 @@ class Observer {
   // buffers makes durable what it holds, so that whatever resumes from the checkpoint finds
   // every sample up to its step (the result writer flushes).
   virtual void on_checkpoint(const Simulation&) {}
+  // Called right after on_checkpoint: an observer with running state (time averages, a
+  // steady-state detector) adds it to the checkpoint under names of its own, and on resume
+  // reads it back in on_resume from sim.resumed_observer_data(), so that the resumed run's
+  // averages are those of the uninterrupted run.
+  virtual void save_state(ObserverData&) const {}
   virtual void on_sample(const Simulation& sim, const Sample& sample) = 0;
   // Run control: asked after every sample, once all observers have had on_sample. An outcome
   // ends the run there with it (the first observer that returns one wins), then on_finish.

@@ -65,6 +65,9 @@ class Simulation {
   SimulationState checkpoint() const;
   // True if constructed from a checkpoint.
   bool resumed() const { return resumed_; }
+  // The observers' state of the checkpoint resumed from (empty if not resumed), for their
+  // on_resume (Observer::save_state).
+  const ObserverData& resumed_observer_data() const { return resumed_observer_data_; }
 
   const Scene& scene() const { return scene_; }
   const GrainArrays& grains() const { return grains_; }
@@ -101,6 +104,7 @@ class Simulation {
   GrainArrays grains_;
   std::uint64_t step_ = 0;
   bool resumed_ = false;
+  ObserverData resumed_observer_data_;
   std::unique_ptr<Impl> impl_;
 };
 

@@ -202,6 +202,13 @@ void write_hdf5(const fs::path& path, const SimulationState& s) {
     write_array(group(a.group), a.name, H5::PredType::NATIVE_DOUBLE, s.*a.member);
   write_array(groups[2], "pair_i", H5::PredType::NATIVE_UINT32, s.spring_i);
   write_array(groups[2], "pair_j", H5::PredType::NATIVE_UINT32, s.spring_j);
+  H5::Group observers = file.createGroup("observers");
+  for (const auto& [name, values] : s.observers) {
+    if (name.empty() || name == "." || name.find('/') != std::string::npos)
+      throw CheckpointFileError("observer state name '" + name +
+                                "' cannot be a dataset name (empty, '.' or with a '/')");
+    write_array(observers, name.c_str(), H5::PredType::NATIVE_DOUBLE, values);
+  }
 }
 
 }  // namespace
@@ -284,6 +291,18 @@ SimulationState read_checkpoint_file(const fs::path& path) {
           a.per_grain ? n : (std::strncmp(a.name, "wall", 4) == 0 ? 3 * n : springs);
       s.*a.member = r.array<double>(file, std::string(a.group) + "/" + a.name,
                                     H5::PredType::NATIVE_DOUBLE, expected);
+    }
+    // Observers' state: whatever arrays the group holds (absent in files of no observer).
+    if (file.nameExists("observers")) {
+      H5::Group observers = file.openGroup("observers");
+      for (hsize_t k = 0; k < observers.getNumObjs(); ++k) {
+        const std::string name = observers.getObjnameByIdx(k);
+        H5::DataSet d = observers.openDataSet(name);
+        std::vector<double> values(
+            static_cast<std::size_t>(d.getSpace().getSimpleExtentNpoints()));
+        if (!values.empty()) d.read(values.data(), H5::PredType::NATIVE_DOUBLE);
+        s.observers.emplace(name, std::move(values));
+      }
     }
     if (state_checksum(s) != checksum) r.fail("checksum does not match its contents (corrupt)");
   } catch (const H5::Exception& e) {

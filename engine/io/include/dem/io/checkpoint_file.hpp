@@ -9,6 +9,7 @@
 //   /neighbors   x_at_build y_at_build z_at_build: N doubles each
 //   /springs     pair_i pair_j (uint32), pair_x pair_y pair_z: one per saved grain/grain spring;
 //                wall_x wall_y wall_z: 3 N doubles (base, wall y = 0, wall y = W per grain)
+//   /observers   one 1-D array of doubles per entry of SimulationState::observers
 #pragma once
 
 #include <cstdint>
