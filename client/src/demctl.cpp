@@ -26,213 +26,15 @@
 #include "dem/service/sha256.hpp"
 #include "dem/v1/dem.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "client.hpp"
 #include "progress.hpp"
+#include "sweep.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
+using namespace demctl;
 using dem::v1::DemService;
-
-constexpr int kExitFailed = 1, kExitCancelled = 2, kExitUsage = 64, kExitDataError = 65,
-              kExitNoInput = 66, kExitUnavailable = 69, kExitSoftware = 70, kExitCantCreate = 73,
-              kExitIoError = 74, kExitTempFail = 75, kExitNoPermission = 77;
-
-// An error that ends the command with an exit code.
-struct CommandError {
-  int code;
-  std::string message;
-};
-
-int exit_code(const grpc::Status& status) {
-  switch (status.error_code()) {
-    case grpc::StatusCode::INVALID_ARGUMENT:
-    case grpc::StatusCode::OUT_OF_RANGE: return kExitDataError;
-    case grpc::StatusCode::NOT_FOUND: return kExitNoInput;
-    case grpc::StatusCode::UNAVAILABLE:
-    case grpc::StatusCode::DEADLINE_EXCEEDED: return kExitUnavailable;
-    case grpc::StatusCode::RESOURCE_EXHAUSTED: return kExitTempFail;
-    case grpc::StatusCode::UNAUTHENTICATED:
-    case grpc::StatusCode::PERMISSION_DENIED: return kExitNoPermission;
-    default: return kExitSoftware;
-  }
-}
-
-void check(const grpc::Status& status, const std::string& what, const std::string& server) {
-  if (status.ok()) return;
-  std::string message = what + ": " + status.error_message();
-  if (status.error_code() == grpc::StatusCode::UNAVAILABLE)
-    message = what + ": cannot reach the server at " + server + " (" + status.error_message() +
-              "); is demd running there? (--server or DEM_SERVER)";
-  throw CommandError{exit_code(status), message};
-}
-
-std::string as_job_name(const std::string& job) {
-  return job.starts_with("jobs/") ? job : "jobs/" + job;
-}
-
-int exit_code(dem::v1::JobState state) {
-  switch (state) {
-    case dem::v1::SUCCEEDED: return 0;
-    case dem::v1::CANCELLED: return kExitCancelled;
-    default: return kExitFailed;
-  }
-}
-
-dem::v1::Case load_case(const std::string& path) {
-  try {
-    return dem::service::load_case_file(path);
-  } catch (const dem::service::CaseError& e) {
-    throw CommandError{kExitDataError, e.what()};
-  } catch (const dem::service::CaseFileMissing& e) {
-    throw CommandError{kExitNoInput, e.what()};
-  }
-}
-
-struct Session {
-  std::unique_ptr<DemService::Stub> stub;
-  std::string server;  // for messages
-  demctl::OutputMode mode = demctl::OutputMode::kLines;
-  std::string token;   // bearer token, sent with every call when set
-  // Every call goes through here so that none forgets the token.
-  void prepare(grpc::ClientContext& context) const {
-    if (!token.empty()) context.AddMetadata("authorization", "Bearer " + token);
-  }
-};
-
-// How to reach a server: plaintext, or TLS checked against a CA file (or the system's roots).
-struct Connection {
-  std::string server;
-  std::string token;
-  bool tls = false;
-  std::string tls_ca;  // PEM file; empty: the system's roots
-};
-
-std::shared_ptr<grpc::ChannelCredentials> credentials(const Connection& c) {
-  if (!c.tls && c.tls_ca.empty()) return grpc::InsecureChannelCredentials();
-  grpc::SslCredentialsOptions ssl;
-  if (!c.tls_ca.empty()) {
-    std::ifstream in(c.tls_ca);
-    if (!in) throw CommandError{kExitNoInput, "cannot read the CA file " + c.tls_ca};
-    std::stringstream text;
-    text << in.rdbuf();
-    ssl.pem_root_certs = text.str();
-  }
-  return grpc::SslCredentials(ssl);
-}
-
-dem::v1::Job submit(Session& s, const dem::v1::Case& c, const std::string& request_id) {
-  dem::v1::SubmitJobRequest request;
-  *request.mutable_case_() = c;
-  request.set_request_id(request_id);
-  dem::v1::Job job;
-  grpc::ClientContext context;
-  s.prepare(context);
-  check(s.stub->SubmitJob(&context, request, &job), "submit", s.server);
-  return job;
-}
-
-// Follows a job to its end; returns its last snapshot.
-dem::v1::Job watch(Session& s, const std::string& name, std::uint64_t after = 0) {
-  demctl::ProgressDisplay display(s.mode, /*replaying=*/after == 0);
-  dem::v1::WatchJobRequest request;
-  request.set_name(name);
-  request.set_after_sequence(after);
-  grpc::ClientContext context;
-  s.prepare(context);
-  auto reader = s.stub->WatchJob(&context, request);
-  dem::v1::JobEvent event;
-  dem::v1::Job last;
-  while (reader->Read(&event)) {
-    display.event(event);
-    if (event.has_job()) last = event.job();
-    if (event.has_sample()) *last.mutable_progress() = event.sample();
-  }
-  display.finish();
-  check(reader->Finish(), "watch " + name, s.server);
-  return last;
-}
-
-// Downloads the result into `output`, through output.partial so that an interrupted
-// download resumes where it stopped and never leaves a truncated file under the real name.
-std::uint64_t fetch(Session& s, const std::string& name, const fs::path& output) {
-  fs::path partial = output;
-  partial += ".partial";
-  std::error_code ec;
-  std::uint64_t offset = fs::exists(partial, ec) ? fs::file_size(partial, ec) : 0;
-  std::ofstream file(partial, std::ios::binary | std::ios::app);
-  if (!file) throw CommandError{kExitCantCreate, "cannot write " + partial.string()};
-  dem::v1::FetchResultRequest request;
-  request.set_name(name);
-  request.set_offset(offset);
-  grpc::ClientContext context;
-  s.prepare(context);
-  auto reader = s.stub->FetchResult(&context, request);
-  dem::v1::ResultChunk chunk;
-  std::uint64_t total = 0;
-  std::string sha256;
-  while (reader->Read(&chunk)) {
-    sha256 = chunk.sha256();
-    if (chunk.offset() != offset)
-      throw CommandError{kExitSoftware, "fetch: the server sent bytes out of order"};
-    file.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
-    offset += chunk.data().size();
-    total = chunk.total_size();
-  }
-  grpc::Status status = reader->Finish();
-  if (status.error_code() == grpc::StatusCode::OUT_OF_RANGE) {
-    // The partial file is longer than the result: it belongs to something else. Start over.
-    file.close();
-    fs::remove(partial, ec);
-    return fetch(s, name, output);
-  }
-  check(status, "fetch " + name, s.server);
-  file.close();
-  if (!file || offset != total)
-    throw CommandError{kExitCantCreate, "fetch " + name + ": wrote " + std::to_string(offset) +
-                                            " of " + std::to_string(total) + " bytes to " +
-                                            partial.string()};
-  if (!sha256.empty() && dem::service::sha256_file(partial) != sha256) {
-    // Resumed onto bytes of another file, or corrupted on the way: nothing of it can be kept.
-    fs::remove(partial, ec);
-    throw CommandError{kExitIoError, "fetch " + name + ": the download does not match the "
-                                     "result's SHA-256 " + sha256 + "; removed it, fetch again"};
-  }
-  fs::rename(partial, output, ec);
-  if (ec) throw CommandError{kExitCantCreate, "cannot move the result to " + output.string()};
-  return total;
-}
-
-void print_job(const Session& s, const dem::v1::Job& job) {
-  if (s.mode == demctl::OutputMode::kJson) {
-    std::printf("%s\n", demctl::to_json(job).c_str());
-    return;
-  }
-  std::printf("%s\n  state: %s\n  grains: %llu\n", job.name().c_str(),
-              dem::v1::JobState_Name(job.state()).c_str(),
-              static_cast<unsigned long long>(job.grain_count()));
-  if (job.case_().has_name()) std::printf("  case: %s\n", job.case_().name().c_str());
-  if (job.has_progress()) {
-    const auto& p = job.progress();
-    std::printf("  time: %.4g / %.4g\n  mean velocity: (%.5g, %.5g, %.5g)\n  kinetic energy: %.5g\n",
-                p.time(), p.end_time(), p.mean_velocity().x(), p.mean_velocity().y(),
-                p.mean_velocity().z(), p.kinetic_energy());
-  }
-  if (job.result_size() > 0)
-    std::printf("  result: %llu bytes (demctl fetch %s -o FILE)\n",
-                static_cast<unsigned long long>(job.result_size()), job.name().c_str());
-  if (!job.error().empty()) std::printf("  error: %s\n", job.error().c_str());
-}
-
-Session connect(const Connection& c, bool json) {
-  Session s;
-  s.server = c.server;
-  s.token = c.token;
-  s.mode = demctl::output_mode(json);
-  grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(64 << 20);
-  s.stub = DemService::NewStub(grpc::CreateCustomChannel(c.server, credentials(c), args));
-  return s;
-}
 
 // demctl run: an in-process server with one slot in a temporary data folder; the result is
 // fetched through the service like any remote one. Ctrl-C cancels the job and still writes
@@ -353,6 +155,16 @@ int main(int argc, char** argv) {
   CLI::App* list_cmd = app.add_subcommand("list", "list the server's jobs");
   CLI::App* cancel_cmd = app.add_subcommand("cancel", "cancel a queued or running job");
   cancel_cmd->add_option("JOB", job, "job name")->required();
+  SweepOptions sweep_options;
+  CLI::App* sweep_cmd = app.add_subcommand(
+      "sweep", "submit a set of cases to the server, follow them, fetch them, summarise them");
+  sweep_cmd->add_option("CASES", sweep_options.case_files, "base case files")->required();
+  sweep_cmd->add_option("--set", sweep_options.sets,
+                        "FIELD=V1,V2,...: a case per value (combinations of several --set), "
+                        "e.g. --set scene.inclination_deg=20,25,30 --set scene.holdup=4,6,8");
+  sweep_cmd->add_option("-o,--out", sweep_options.out, "folder for results and summary.csv")
+      ->required();
+  sweep_cmd->add_flag("--dry-run", sweep_options.dry_run, "list the cases, submit nothing");
   CLI::App* health_cmd = app.add_subcommand(
       "health", "check that the server is serving (exit 0) or not (exit 69)");
   CLI::App* fetch_cmd = app.add_subcommand("fetch", "download a job's result file");
@@ -398,6 +210,7 @@ int main(int argc, char** argv) {
                  ? 0
                  : kExitUnavailable;
     }
+    if (*sweep_cmd) return run_sweep(s, sweep_options);
     if (*watch_cmd) return exit_code(watch(s, as_job_name(job), after).state());
     if (*get_cmd || *cancel_cmd) {
       dem::v1::Job j;

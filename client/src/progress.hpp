@@ -26,6 +26,7 @@ class ProgressDisplay {
 
  private:
   void sample(const dem::v1::Sample& s);
+  void profiles(const dem::v1::Profiles& p);
   OutputMode mode_;
   bool replaying_;
   std::FILE* out_;

@@ -73,7 +73,7 @@ struct JobManager::Record {
   std::filesystem::path result;
   std::filesystem::path checkpoint;
   std::vector<JobEvent> events;  // event k has sequence sequence_base_ + k + 1
-  bool cancel_requested = false;
+  std::atomic<bool> cancel_requested = false;  // JobSpec::user_cancel points here
 };
 
 // Feeds the live stream: every sample becomes an event and the job's progress.
@@ -241,11 +241,18 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
   spec.code_version = options_.code_version;
   spec.folder = record->result.parent_path();
   spec.checkpoint_every_steps = options_.checkpoint_every_steps;
+  spec.user_cancel = &record->cancel_requested;
   const SampleSink on_sample = [this, &record](const dem::Sample& s) {
     JobEvent event;
     to_proto(s, *event.mutable_sample());
     std::lock_guard lock(mutex_);
     *record->job.mutable_progress() = event.sample();
+    publish(*record, std::move(event));
+  };
+  spec.on_profiles = [this, &record](const dem::v1::Profiles& p) {
+    JobEvent event;
+    *event.mutable_profiles() = p;
+    std::lock_guard lock(mutex_);
     publish(*record, std::move(event));
   };
   const auto record_executor_id = [this, &record](const std::string& id) {

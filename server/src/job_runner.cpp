@@ -6,6 +6,7 @@
 
 #include "dem/io/checkpoint_file.hpp"
 #include "dem/io/result_writer.hpp"
+#include "dem/observables/flow_observer.hpp"
 #include "dem/simulation.hpp"
 
 namespace dem::service {
@@ -24,11 +25,34 @@ class SampleObserver final : public dem::Observer {
 
 }  // namespace
 
-JobOutcome run_job(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample) {
+dem::v1::Profiles to_proto(const dem::observables::LiveProfiles& p) {
+  dem::v1::Profiles out;
+  out.set_time(p.time);
+  out.set_window_begin(p.window_begin);
+  out.set_window_end(p.window_end);
+  out.set_samples(p.samples);
+  out.set_steady(p.steady);
+  out.set_t_steady(p.t_steady);
+  out.mutable_z()->Add(p.z.begin(), p.z.end());
+  out.mutable_vx()->Add(p.vx.begin(), p.vx.end());
+  out.mutable_phi()->Add(p.phi.begin(), p.phi.end());
+  out.mutable_vx_full_width()->Add(p.vx_full_width.begin(), p.vx_full_width.end());
+  out.mutable_phi_full_width()->Add(p.phi_full_width.begin(), p.phi_full_width.end());
+  return out;
+}
+
+JobOutcome run_job(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample,
+                   const ProfilesSink& on_profiles) {
   JobOutcome outcome;
   try {
-    const dem::io::ResultMetadata metadata{.case_json = spec.case_json,
-                                           .code_version = spec.code_version};
+    // Profiles, maps, the steady state and V_L; it also ends an until_steady run.
+    dem::observables::FlowObserver flow(spec.scene);
+    if (on_profiles)
+      flow.set_live_callback(
+          [&](const dem::observables::LiveProfiles& p) { on_profiles(to_proto(p)); });
+    dem::io::ResultMetadata metadata{.case_json = spec.case_json,
+                                     .code_version = spec.code_version};
+    metadata.observables = &flow;
     // Resume from the last checkpoint when there is one that fits; otherwise from the start.
     std::unique_ptr<dem::Simulation> simulation;
     std::unique_ptr<dem::io::ResultWriter> writer;
@@ -52,13 +76,19 @@ JobOutcome run_job(const JobSpec& spec, std::stop_token stop, const SampleSink& 
     }
     dem::io::CheckpointFileSink checkpoints(spec.checkpoint());
     SampleObserver stream(on_sample);
-    dem::Observer* const observers[] = {writer.get(), &stream};
+    dem::Observer* const observers[] = {&flow, writer.get(), &stream};
     const dem::RunOutcome run =
         simulation->run(observers, stop, &checkpoints, spec.checkpoint_every_steps);
     if (!checkpoints.error().empty())
       spdlog::warn("{}: last checkpoint failed: {}", spec.name, checkpoints.error());
     switch (run.end) {
-      case dem::RunEnd::kDuration: outcome.end = JobEnd::kSucceeded; break;
+      case dem::RunEnd::kDuration:
+      case dem::RunEnd::kSteadyWindowComplete: outcome.end = JobEnd::kSucceeded; break;
+      case dem::RunEnd::kMaxTimeBeforeSteady:
+        // Not an error: the file has everything, and says the flow never became steady.
+        outcome.end = JobEnd::kSucceeded;
+        spdlog::info("{}: {}", spec.name, run.message);
+        break;
       case dem::RunEnd::kCancelled: outcome.end = JobEnd::kCancelled; break;
       case dem::RunEnd::kFailed:
         outcome.end = JobEnd::kFailed;

@@ -25,7 +25,7 @@ TEST(Observables, DefaultsAreTheDocumentedOnes) {
   EXPECT_EQ(o.map_bin, 1);
   EXPECT_EQ(o.centre_half_width, 2);
   EXPECT_EQ(o.snapshot_interval, 0);
-  EXPECT_EQ(o.profile_interval, 0);
+  EXPECT_EQ(o.profile_interval, 5);
   EXPECT_EQ(o.steady.window, 20);
   EXPECT_EQ(o.steady.tolerance, 0.01);
   EXPECT_EQ(o.steady.windows, 3u);

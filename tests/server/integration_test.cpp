@@ -99,10 +99,20 @@ TEST(Integration, QuickCaseRunsToSucceededAndItsResultHasTheTimeSeries) {
   ASSERT_TRUE(watched.events.front().has_job());
   std::vector<dem::v1::JobState> states;
   double previous_time = -1;
-  std::size_t samples = 0;
+  std::size_t samples = 0, profiles = 0;
   for (std::size_t k = 1; k < watched.events.size(); ++k) {
     const JobEvent& e = watched.events[k];
     EXPECT_EQ(e.sequence(), k);
+    if (e.has_profiles()) {
+      // Live profiles: bins in z with a volume fraction between 0 and random close packing.
+      ++profiles;
+      EXPECT_GT(e.profiles().z_size(), 0);
+      EXPECT_EQ(e.profiles().phi_size(), e.profiles().z_size());
+      for (double phi : e.profiles().phi()) {
+        EXPECT_GE(phi, 0.0);
+        EXPECT_LT(phi, 0.75);
+      }
+    }
     if (e.has_job()) states.push_back(e.job().state());
     if (e.has_sample()) {
       EXPECT_GT(e.sample().time(), previous_time);
@@ -117,6 +127,7 @@ TEST(Integration, QuickCaseRunsToSucceededAndItsResultHasTheTimeSeries) {
   const std::size_t expected = static_cast<std::size_t>(std::llround(duration / interval)) + 1;
   EXPECT_EQ(samples, expected);
   EXPECT_NEAR(previous_time, duration, 1e-9);
+  EXPECT_GE(profiles, 1u);
 
   const std::string bytes = fetch(*stub, job.name());
   const std::filesystem::path local = demd.data_dir() / "fetched.h5";
@@ -146,6 +157,9 @@ TEST(Integration, QuickCaseRunsToSucceededAndItsResultHasTheTimeSeries) {
   EXPECT_FALSE(string_attribute(file, "code_version").empty());
   EXPECT_NE(string_attribute(file, "units").find("sqrt(D/g)"), std::string::npos);
   EXPECT_EQ(string_attribute(file, "end"), "duration");
+  EXPECT_TRUE(file.nameExists("/profiles/phi"));
+  EXPECT_TRUE(file.nameExists("/maps/vx"));
+  EXPECT_TRUE(file.nameExists("/summary"));
 
   // A resumed download gives the tail of the same bytes.
   const std::string tail = fetch(*stub, job.name(), bytes.size() / 2);

@@ -56,11 +56,12 @@ TEST(Scale, HundredWatchersOfOneJobEachGetEveryEventAndOneThatLeavesChangesNothi
     EXPECT_EQ(last_state[w], dem::v1::SUCCEEDED) << "watcher " << w;
     EXPECT_EQ(sequences[w], sequences[1]) << "watcher " << w << " saw other events";
   }
-  // Every sample of the run: t = 0 and each interval, plus three state changes.
+  // Every sample of the run (t = 0 and each interval), three state changes, and the live
+  // profiles.
   const auto& c = submit.case_().run();
   const std::size_t samples =
       static_cast<std::size_t>(std::llround(c.duration() / c.sample_interval())) + 1;
-  EXPECT_EQ(sequences[1].size(), samples + 3);
+  EXPECT_GE(sequences[1].size(), samples + 3);
 }
 
 // A random mutation of a valid case: a field set to an extreme or nonsensical value, or

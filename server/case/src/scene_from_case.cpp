@@ -272,7 +272,7 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
     check("observables.snapshot_interval", "snapshot_interval", obs.snapshot_interval,
           Bound{s.sample_interval, true}, {},
           "0 for none, else at least run.sample_interval = " + format_number(s.sample_interval));
-  obs.profile_interval = value_or(o.has_profile_interval(), o.profile_interval(), 0.0);
+  obs.profile_interval = value_or(o.has_profile_interval(), o.profile_interval(), 5.0);
   if (obs.profile_interval != 0)
     check("observables.profile_interval", "profile_interval", obs.profile_interval,
           Bound{s.sample_interval, true}, {},

@@ -53,7 +53,7 @@ struct ObservablesConfig {
   // them without bound); counted in FlowObserver's summary as grains_above_max_height. D.
   double max_height = 200;
   double snapshot_interval = 0;    // grain snapshots in the result file every this; 0: none
-  double profile_interval = 0;     // live profiles (server stream) every this; 0: none
+  double profile_interval = 5;     // live profiles (server stream) every this; 0: none
   SteadyCriterion steady;
   RegimeThresholds regime;
 };

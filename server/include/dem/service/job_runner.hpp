@@ -3,6 +3,7 @@
 // starts on a compute node; a backend decides where it runs.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -28,6 +29,13 @@ struct JobSpec {
   // The backend's id of an earlier attempt (a Slurm job id), from the job store: a backend
   // re-attaches to it instead of starting the job again.
   std::string executor_id;
+  // Set (by the job manager) before `stop` is requested when the stop is its user's cancel;
+  // unset, a stop is a server shutdown. A backend whose runs outlive the server (Slurm) must
+  // then end the real run on a cancel only. Null: every stop is a cancel.
+  const std::atomic<bool>* user_cancel = nullptr;
+  // Where the live height profiles go (the WatchJob stream); empty: nowhere. A backend that
+  // cannot bring them back from where the job runs leaves them out.
+  std::function<void(const dem::v1::Profiles&)> on_profiles;
 };
 
 enum class JobEnd { kSucceeded, kCancelled, kFailed };
@@ -38,10 +46,13 @@ struct JobOutcome {
 };
 
 using SampleSink = std::function<void(const dem::Sample&)>;
+// Live height profiles, as they go into a WatchJob stream.
+using ProfilesSink = std::function<void(const dem::v1::Profiles&)>;
 
 // Runs the job from its checkpoint if it has one that fits, else from the start; checkpoints
 // every spec.checkpoint_every_steps and when `stop` is requested. Never throws.
-JobOutcome run_job(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample);
+JobOutcome run_job(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample,
+                   const ProfilesSink& on_profiles = {});
 
 // Where jobs run. execute() blocks its executor slot until the job has ended or `stop` is
 // requested (then the job must stop and keep a checkpoint, so that it can be resumed).
@@ -61,7 +72,7 @@ class LocalBackend final : public JobBackend {
  public:
   JobOutcome execute(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample,
                      const std::function<void(const std::string&)>&) override {
-    return run_job(spec, stop, on_sample);
+    return run_job(spec, stop, on_sample, spec.on_profiles);
   }
   const char* name() const override { return "local"; }
 };

@@ -1,0 +1,27 @@
+// demctl sweep: a set of cases (files, times the values given to --set) submitted, followed
+// to their end, fetched, and summarised in one CSV. Submitting is idempotent (each case's
+// request id is a hash of the case), so running the same sweep again picks it up where it was.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "client.hpp"
+
+namespace demctl {
+
+struct SweepOptions {
+  std::vector<std::string> case_files;
+  // "scene.inclination_deg=20,25,30": a case per value, for every combination of the --set's.
+  std::vector<std::string> sets;
+  std::filesystem::path out;  // results, jobs.csv and summary.csv go here
+  bool dry_run = false;       // print the cases, submit nothing
+};
+
+// The cases of a sweep, named after their base and the values set.
+std::vector<dem::v1::Case> expand_sweep(const SweepOptions& options);
+
+int run_sweep(Session& s, const SweepOptions& options);
+
+}  // namespace demctl
