@@ -28,6 +28,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "client.hpp"
 #include "progress.hpp"
+#include "plot.hpp"
 #include "sweep.hpp"
 
 namespace {
@@ -165,6 +166,14 @@ int main(int argc, char** argv) {
   sweep_cmd->add_option("-o,--out", sweep_options.out, "folder for results and summary.csv")
       ->required();
   sweep_cmd->add_flag("--dry-run", sweep_options.dry_run, "list the cases, submit nothing");
+  PlotOptions plot_options;
+  CLI::App* plot_cmd = app.add_subcommand(
+      "plot", "PNG figures of result files (V(t) with its fit, profiles, maps) or of a sweep "
+              "(phi_max, regimes, V_L / H~^(1/4) against sin theta with its fit)");
+  plot_cmd->add_option("RESULTS", plot_options.results, "result files (.h5)");
+  plot_cmd->add_option("--sweep", plot_options.sweep, "a sweep's summary.csv");
+  plot_cmd->add_option("-o,--output", plot_options.output, "prefix of the figures");
+  plot_cmd->add_option("--width", plot_options.width, "sweep: only the cases of this gap W");
   CLI::App* health_cmd = app.add_subcommand(
       "health", "check that the server is serving (exit 0) or not (exit 69)");
   CLI::App* fetch_cmd = app.add_subcommand("fetch", "download a job's result file");
@@ -180,6 +189,7 @@ int main(int argc, char** argv) {
 
   try {
     if (*run) return run_local(case_path, output, json);
+    if (*plot_cmd) return run_plot(plot_options);
     Session s = connect(connection, json);
     if (*submit_cmd) {
       const dem::v1::Job j = submit(s, load_case(case_path), request_id);

@@ -3,6 +3,8 @@
 #include <H5Cpp.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -248,8 +250,31 @@ int run_sweep(Session& s, const SweepOptions& options) {
     }
     summary << "\n";
   }
-  std::printf("sweep: %zu cases, %d not SUCCEEDED; summary in %s\n", jobs.size(), failed,
-              (options.out / "summary.csv").c_str());
+  // The same table as JSON: a list of objects, numbers as numbers where they parse.
+  std::ofstream json(options.out / "summary.json");
+  json << "[\n";
+  for (std::size_t k = 0; k < jobs.size(); ++k) {
+    const dem::v1::Case& c = cases[k];
+    json << "  {\"name\": \"" << c.name() << "\", \"job\": \"" << jobs[k].name()
+         << "\", \"state\": \"" << dem::v1::JobState_Name(jobs[k].state())
+         << "\", \"width\": " << c.scene().width() << ", \"length\": " << c.scene().length()
+         << ", \"holdup\": " << c.scene().holdup()
+         << ", \"inclination_deg\": " << c.scene().inclination_deg();
+    for (const auto& [key, value] : rows[k]) {
+      char* end = nullptr;
+      const double number = std::strtod(value.c_str(), &end);
+      const bool numeric = !value.empty() && end && *end == '\0' && std::isfinite(number);
+      json << ", \"" << key << "\": ";
+      if (numeric)
+        json << value;
+      else
+        json << "\"" << value << "\"";
+    }
+    json << "}" << (k + 1 < jobs.size() ? "," : "") << "\n";
+  }
+  json << "]\n";
+  std::printf("sweep: %zu cases, %d not SUCCEEDED; summary in %s and summary.json\n",
+              jobs.size(), failed, (options.out / "summary.csv").c_str());
   return failed ? kExitFailed : 0;
 }
 

@@ -21,3 +21,9 @@ gtest_discover_tests(server_integration_tests PROPERTIES LABELS integration TIME
 add_executable(service_unit_tests executor_test.cpp)
 target_link_libraries(service_unit_tests PRIVATE dem_service GTest::gtest_main)
 gtest_discover_tests(service_unit_tests PROPERTIES LABELS unit)
+
+# The figures of a sweep, on a synthetic summary whose fit is known (python3-matplotlib).
+add_test(NAME plot_sweep_recovers_a_known_line
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/plots/test_plot_sweep.py
+                 ${PROJECT_SOURCE_DIR}/scripts/plot_sweep.py)
+set_tests_properties(plot_sweep_recovers_a_known_line PROPERTIES LABELS unit)

@@ -1,0 +1,82 @@
+#include "plot.hpp"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "client.hpp"
+
+namespace demctl {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Where the plotting scripts are: $DEM_SCRIPTS_DIR, the installed share/dem beside the
+// program, or the source tree this demctl was built from.
+fs::path script(const std::string& name) {
+  std::vector<fs::path> places;
+  if (const char* env = std::getenv("DEM_SCRIPTS_DIR")) places.emplace_back(env);
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) places.push_back(self.parent_path().parent_path() / "share" / "dem");
+  places.emplace_back(DEM_SOURCE_SCRIPTS_DIR);
+  for (const fs::path& place : places)
+    if (fs::exists(place / name)) return place / name;
+  throw CommandError{kExitSoftware, "cannot find " + name +
+                                        " (set DEM_SCRIPTS_DIR to the project's scripts folder)"};
+}
+
+// Runs /usr/bin/python3 SCRIPT ARGS..., its output passing through; returns its exit code.
+int python(const fs::path& program, std::vector<std::string> args) {
+  const char* interpreter = "/usr/bin/python3";
+  if (access(interpreter, X_OK) != 0)
+    throw CommandError{kExitUnavailable, "plotting needs /usr/bin/python3 with python3-h5py, "
+                                         "python3-numpy and python3-matplotlib (scripts/setup.sh)"};
+  args.insert(args.begin(), program.string());
+  args.insert(args.begin(), interpreter);
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execv(interpreter, argv.data());
+    _exit(127);
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+}  // namespace
+
+int run_plot(const PlotOptions& o) {
+  if (o.sweep.empty() == o.results.empty())
+    throw CommandError{kExitUsage, "plot: give result files, or --sweep SUMMARY.csv"};
+  for (const std::string& file : o.results)
+    if (!fs::exists(file)) throw CommandError{kExitNoInput, "plot: no file " + file};
+  int code = 0;
+  if (!o.sweep.empty()) {
+    if (!fs::exists(o.sweep)) throw CommandError{kExitNoInput, "plot: no file " + o.sweep};
+    std::vector<std::string> args = {o.sweep};
+    if (!o.output.empty()) args.insert(args.end(), {"-o", o.output});
+    if (o.width > 0) args.insert(args.end(), {"--width", std::to_string(o.width)});
+    code = python(script("plot_sweep.py"), args);
+  } else if (o.results.size() == 1) {
+    std::vector<std::string> args = {o.results[0]};
+    if (!o.output.empty()) args.insert(args.end(), {"-o", o.output});
+    code = python(script("plot_result.py"), args);
+  } else {
+    // Several cases: their profiles on one axes, and each case's own figures.
+    std::vector<std::string> args = o.results;
+    const std::string output = o.output.empty() ? "profiles.png" : o.output + "_profiles.png";
+    args.insert(args.end(), {"-o", output});
+    code = python(script("plot_profiles.py"), args);
+    for (const std::string& file : o.results)
+      code = std::max(code, python(script("plot_result.py"), {file}));
+  }
+  return code == 0 ? 0 : kExitSoftware;
+}
+
+}  // namespace demctl

@@ -1,0 +1,20 @@
+// demctl plot: the figures of result files and of sweeps, drawn by the project's matplotlib
+// scripts (scripts/plot_*.py) under the system's Python, which has Debian's python3-h5py,
+// python3-numpy and python3-matplotlib.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace demctl {
+
+struct PlotOptions {
+  std::vector<std::string> results;  // result files
+  std::string sweep;                 // a sweep's summary.csv
+  std::string output;                // prefix (one file, sweep) or PNG (several files)
+  double width = 0;                  // sweep: only this gap (0: all)
+};
+
+int run_plot(const PlotOptions& options);
+
+}  // namespace demctl
