@@ -15,8 +15,16 @@ gtest_discover_tests(engine_physics_tests PROPERTIES LABELS physics TIMEOUT 300 
 
 add_custom_target(engine_tests DEPENDS engine_unit_tests engine_physics_tests)
 
-# Checkpoint and resume, bit for bit, through the HDF5 checkpoint file (hence dem_io).
-add_executable(engine_checkpoint_tests checkpoint_test.cpp)
+# Checkpoint and resume, bit for bit, through the HDF5 checkpoint file (hence dem_io); the flow
+# observer's outputs and the result file across a resume (flow_resume_test reads it: HDF5).
+add_executable(engine_checkpoint_tests checkpoint_test.cpp flow_resume_test.cpp)
 target_link_libraries(engine_checkpoint_tests PRIVATE dem_engine dem_io GTest::gtest_main)
+if(TARGET hdf5::hdf5_cpp)
+  target_link_libraries(engine_checkpoint_tests PRIVATE hdf5::hdf5_cpp hdf5::hdf5)
+else()
+  target_include_directories(engine_checkpoint_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+  target_link_libraries(engine_checkpoint_tests PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+  target_compile_definitions(engine_checkpoint_tests PRIVATE ${HDF5_DEFINITIONS})
+endif()
 gtest_discover_tests(engine_checkpoint_tests PROPERTIES LABELS physics TIMEOUT 300 DISCOVERY_TIMEOUT 60)
 add_dependencies(engine_tests engine_checkpoint_tests)

@@ -149,6 +149,15 @@ struct ResultWriter::Impl {
   std::uint64_t written = 0;
   std::string error;
   double next_snapshot = 0;  // time of the next grain snapshot
+  // Resumed: the times of the samples kept, to replay the snapshot schedule (on_resume).
+  std::vector<double> resumed_times;
+
+  // Moves next_snapshot past a sample at `time`; true if that sample gets a snapshot.
+  bool snapshot_due(double time, double every) {
+    if (!(every > 0 && time >= next_snapshot - 1e-9 * std::max(1.0, time))) return false;
+    while (next_snapshot <= time + 1e-9 * std::max(1.0, time)) next_snapshot += every;
+    return true;
+  }
 
   void buffer(const Sample& s) {
     pending_time.push_back(s.time);
@@ -297,11 +306,29 @@ ResultWriter::ResultWriter(const std::string& path, ResultMetadata metadata, Res
                             " steps has " + std::to_string(expected));
     for (Series* s : all) s->truncate(keep);
     m.written = keep;
+    m.resumed_times = m.time->read_all<double>();
 
     if (m.file.nameExists("grains")) {
       H5::Group grains = m.file.openGroup("grains");
       if (grains.nameExists("final")) grains.unlink("final");
     }
+    // Grain snapshots are written as the run goes (on_sample): drop those after the checkpoint.
+    if (m.file.nameExists("snapshots")) {
+      H5::Group snapshots = m.file.openGroup("snapshots");
+      std::vector<std::string> after;
+      for (hsize_t k = 0; k < snapshots.getNumObjs(); ++k) {
+        const std::string name = snapshots.getObjnameByIdx(k);
+        std::uint64_t step = 0;
+        snapshots.openDataSet(name).openAttribute("step").read(H5::PredType::NATIVE_UINT64,
+                                                               &step);
+        if (step > resume.checkpoint_step) after.push_back(name);
+      }
+      for (const std::string& name : after) snapshots.unlink(name);
+    }
+    // The observables of a run that stopped (on_finish): the resumed run's on_finish writes
+    // those of the whole run; until then the file has none, as a running one.
+    for (const char* group : {"profiles", "maps", "summary"})
+      if (m.file.nameExists(group)) m.file.unlink(group);
     write_string_attribute(m.file, "end", "running");
     write_string_attribute(m.file, "error", "");
     m.file.flush(H5F_SCOPE_GLOBAL);
@@ -335,17 +362,22 @@ void ResultWriter::on_start(const Simulation& sim, const Sample& first) {
   on_sample(sim, first);
 }
 
+void ResultWriter::on_resume(const Simulation& sim, const Sample&) {
+  // The schedule of the uninterrupted run is a function of its sample times: replay those kept.
+  Impl& m = *impl_;
+  const double every = sim.scene().observables.snapshot_interval;
+  m.next_snapshot = 0;
+  for (double t : m.resumed_times) m.snapshot_due(t, every);
+  m.resumed_times.clear();
+}
+
 void ResultWriter::on_sample(const Simulation& sim, const Sample& sample) {
   impl_->guarded([&] {
     impl_->buffer(sample);
     if (impl_->pending_time.size() >= impl_->metadata.flush_every) impl_->flush();
     // Grain snapshots every observables.snapshot_interval (/snapshots, docs/result-file.md).
-    const double every = sim.scene().observables.snapshot_interval;
-    if (every > 0 && sample.time >= impl_->next_snapshot - 1e-9 * std::max(1.0, sample.time)) {
+    if (impl_->snapshot_due(sample.time, sim.scene().observables.snapshot_interval))
       write_snapshot(impl_->file, sim);
-      while (impl_->next_snapshot <= sample.time + 1e-9 * std::max(1.0, sample.time))
-        impl_->next_snapshot += every;
-    }
   });
 }
 

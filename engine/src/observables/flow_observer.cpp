@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <span>
+#include <stdexcept>
 
 #include "dem/simulation.hpp"
+#include "saved_state.hpp"
 
 namespace dem::observables {
 
@@ -28,6 +30,98 @@ void FlowObserver::on_start(const Simulation& sim, const Sample& first) {
     next_live_ = first.time;
   }
   on_sample(sim, first);
+}
+
+namespace {
+
+constexpr double kFlowStateVersion = 1;
+
+// The options the saved accumulators depend on: a resumed run must use the same.
+std::vector<double> options_of(const ObservablesConfig& c, double width) {
+  return {width,
+          c.bin_height,
+          c.map_bin,
+          c.centre_half_width,
+          c.max_height,
+          c.block_time,
+          c.steady.window,
+          c.steady.tolerance,
+          static_cast<double>(c.steady.windows),
+          c.steady.velocity_floor};
+}
+
+}  // namespace
+
+// Layout: flow.state = version, next live time, detector made, end requested, its RunEnd,
+// then the options (options_of); flow.end_message = its message, one char a value;
+// flow.time, flow.velocity, flow.kinetic_energy = the series; flow.detector; flow.profiles.*.
+void FlowObserver::save_state(ObserverData& out) const {
+  std::lock_guard lock(mutex_);
+  std::vector<double> state = {kFlowStateVersion, next_live_, detector_ ? 1.0 : 0.0,
+                               end_ ? 1.0 : 0.0,
+                               end_ ? static_cast<double>(static_cast<int>(end_->end)) : 0.0};
+  const std::vector<double> options = options_of(config_, width_);
+  state.insert(state.end(), options.begin(), options.end());
+  out["flow.state"] = std::move(state);
+  std::vector<double>& message = out["flow.end_message"];
+  message.clear();
+  if (end_)
+    for (unsigned char c : end_->message) message.push_back(c);
+  out["flow.time"] = time_;
+  out["flow.velocity"] = velocity_;
+  out["flow.kinetic_energy"] = kinetic_;
+  if (detector_) detector_->save_state(out, "flow.detector");
+  profiles_.save_state(out, "flow.profiles");
+}
+
+void FlowObserver::on_resume(const Simulation& sim, const Sample&) {
+  const ObserverData& data = sim.resumed_observer_data();
+  if (data.find("flow.state") == data.end()) return;  // on_sample starts the series
+  std::lock_guard lock(mutex_);
+  // Read into copies, then put in place: a malformed state leaves the observer as it was.
+  detail::SavedArray state(data, "flow.state");
+  if (state.real() != kFlowStateVersion)
+    throw std::invalid_argument("observer state: flow.state is of another version");
+  const double next_live = state.real();
+  const bool has_detector = state.flag();
+  const bool has_end = state.flag();
+  const auto end = static_cast<RunEnd>(state.count());
+  for (double expected : options_of(config_, width_))
+    if (state.real() != expected)
+      throw std::invalid_argument(
+          "observer state: the flow observables of the checkpoint were measured with other "
+          "options (width, bins, block time, steady criterion) than this run's");
+  state.done();
+  std::optional<RunOutcome> end_requested;
+  if (has_end) {
+    detail::SavedArray chars(data, "flow.end_message");
+    std::string message;
+    while (chars.left()) message.push_back(static_cast<char>(chars.count()));
+    end_requested = RunOutcome{end, std::move(message)};
+  }
+  std::vector<double> series[3];
+  const char* names[3] = {"flow.time", "flow.velocity", "flow.kinetic_energy"};
+  for (int k = 0; k < 3; ++k) {
+    detail::SavedArray a(data, names[k]);
+    a.reals(series[k], a.size());
+  }
+  if (series[1].size() != series[0].size() || series[2].size() != series[0].size())
+    throw std::invalid_argument("observer state: the flow series differ in length");
+  std::optional<SteadyStateDetector> detector;
+  if (has_detector) {
+    detector.emplace(config_.steady, 0.0);
+    detector->restore_state(data, "flow.detector");
+  }
+  ProfileAccumulator profiles = profiles_;
+  profiles.restore_state(data, "flow.profiles");
+
+  next_live_ = next_live;
+  end_ = std::move(end_requested);
+  time_ = std::move(series[0]);
+  velocity_ = std::move(series[1]);
+  kinetic_ = std::move(series[2]);
+  detector_ = std::move(detector);
+  profiles_ = std::move(profiles);
 }
 
 void FlowObserver::on_sample(const Simulation& sim, const Sample& s) {
@@ -63,12 +157,15 @@ void FlowObserver::on_sample(const Simulation& sim, const Sample& s) {
                               : "not steady by the maximum time (run.duration)"};
       }
     }
-    if (config_.profile_interval > 0 && live_callback_ &&
-        s.time >= next_live_ - 1e-9 * std::max(1.0, s.time)) {
+    // The schedule goes on without a callback too: it is a function of the sample times only,
+    // whatever the run that saved a checkpoint had attached.
+    if (config_.profile_interval > 0 && s.time >= next_live_ - 1e-9 * std::max(1.0, s.time)) {
       while (next_live_ <= s.time + 1e-9 * std::max(1.0, s.time))
         next_live_ += config_.profile_interval;
-      callback = live_callback_;
-      live = live_locked();
+      if (live_callback_) {
+        callback = live_callback_;
+        live = live_locked();
+      }
     }
   }
   if (callback) callback(live);

@@ -3,9 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
+#include <utility>
 
 #include "dem/observables/volume.hpp"
 #include "dem/simulation.hpp"
+#include "saved_state.hpp"
 
 namespace dem::observables {
 namespace {
@@ -131,6 +134,66 @@ void ProfileAccumulator::merge_blocks() {
   }
   blocks_ = std::move(merged);
   block_time_ *= 2;
+}
+
+// Layout: .state = block_time, epoch, cut pending, grains above, blocks, ny; .blocks = per
+// block t_first, t_last, samples, epoch and the bins of its centre, full-width and map sums;
+// .sums = per block the centre, full-width then map sums, each volume, vx, vy, vz.
+void ProfileAccumulator::save_state(ObserverData& out, const std::string& prefix) const {
+  using detail::encode_count;
+  out[prefix + ".state"] = {block_time_,
+                            encode_count(epoch_),
+                            cut_pending_ ? 1.0 : 0.0,
+                            encode_count(above_),
+                            encode_count(blocks_.size()),
+                            encode_count(ny_)};
+  std::vector<double>& blocks = out[prefix + ".blocks"];
+  std::vector<double>& sums = out[prefix + ".sums"];
+  blocks.clear();
+  sums.clear();
+  for (const Block& b : blocks_) {
+    blocks.insert(blocks.end(), {b.t_first, b.t_last, encode_count(b.samples),
+                                 encode_count(b.epoch), encode_count(b.centre.volume.size()),
+                                 encode_count(b.full.volume.size()),
+                                 encode_count(b.map.volume.size())});
+    for (const Sums* s : {&b.centre, &b.full, &b.map})
+      for (const std::vector<double>* v : {&s->volume, &s->vx, &s->vy, &s->vz})
+        sums.insert(sums.end(), v->begin(), v->end());
+  }
+}
+
+void ProfileAccumulator::restore_state(const ObserverData& in, const std::string& prefix) {
+  detail::SavedArray state(in, prefix + ".state");
+  detail::SavedArray blocks(in, prefix + ".blocks");
+  detail::SavedArray sums(in, prefix + ".sums");
+  const double block_time = state.real();
+  const auto epoch = static_cast<unsigned>(state.count());
+  const bool cut_pending = state.flag();
+  const std::uint64_t above = state.count();
+  const std::uint64_t count = state.count();
+  if (state.count() != ny_)
+    throw std::invalid_argument("observer state: " + prefix +
+                                " was saved with another number of map columns");
+  state.done();
+  std::vector<Block> restored(static_cast<std::size_t>(count));
+  for (Block& b : restored) {
+    b.t_first = blocks.real();
+    b.t_last = blocks.real();
+    b.samples = static_cast<std::size_t>(blocks.count());
+    b.epoch = static_cast<unsigned>(blocks.count());
+    const std::size_t n_centre = blocks.count(), n_full = blocks.count(), n_map = blocks.count();
+    const std::pair<Sums*, std::size_t> parts[] = {
+        {&b.centre, n_centre}, {&b.full, n_full}, {&b.map, n_map}};
+    for (auto [s, n] : parts)
+      for (std::vector<double>* v : {&s->volume, &s->vx, &s->vy, &s->vz}) sums.reals(*v, n);
+  }
+  blocks.done();
+  sums.done();
+  block_time_ = block_time;
+  epoch_ = epoch;
+  cut_pending_ = cut_pending;
+  above_ = above;
+  blocks_ = std::move(restored);
 }
 
 std::size_t ProfileAccumulator::samples() const {

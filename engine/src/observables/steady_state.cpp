@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "saved_state.hpp"
+
 namespace dem::observables {
 
 SteadyStateDetector::SteadyStateDetector(const SteadyCriterion& criterion, double ke_floor)
@@ -46,6 +48,44 @@ bool SteadyStateDetector::add(double t, double v, double ke) {
   sum_ke_ += ke;
   ++count_;
   return fired;
+}
+
+void SteadyStateDetector::save_state(ObserverData& out, const std::string& name) const {
+  out[name] = {ke_floor_,
+               started_ ? 1.0 : 0.0,
+               steady_ ? 1.0 : 0.0,
+               have_previous_ ? 1.0 : 0.0,
+               t0_,
+               t_steady_,
+               static_cast<double>(window_),
+               sum_v_,
+               sum_ke_,
+               detail::encode_count(count_),
+               prev_v_,
+               prev_ke_,
+               detail::encode_count(passes_),
+               dv_,
+               dke_};
+}
+
+void SteadyStateDetector::restore_state(const ObserverData& in, const std::string& name) {
+  detail::SavedArray a(in, name);
+  ke_floor_ = a.real();
+  started_ = a.flag();
+  steady_ = a.flag();
+  have_previous_ = a.flag();
+  t0_ = a.real();
+  t_steady_ = a.real();
+  window_ = a.integer();
+  sum_v_ = a.real();
+  sum_ke_ = a.real();
+  count_ = static_cast<std::size_t>(a.count());
+  prev_v_ = a.real();
+  prev_ke_ = a.real();
+  passes_ = static_cast<unsigned>(a.count());
+  dv_ = a.real();
+  dke_ = a.real();
+  a.done();
 }
 
 double block_standard_error(std::span<const double> x, std::size_t* block) {

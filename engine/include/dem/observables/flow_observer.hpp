@@ -67,6 +67,15 @@ class FlowObserver final : public Observer {
   explicit FlowObserver(const Scene& scene);
 
   void on_start(const Simulation& sim, const Sample& first) override;
+  // Checkpoints: save_state adds everything a later sample or summary reads (the V and KE
+  // series, the detector, every profile block with its sums, the live-callback schedule, the
+  // end requested) under names "flow.*"; on_resume puts it back from
+  // sim.resumed_observer_data(), so that the resumed run's outputs are bit for bit those of the
+  // uninterrupted run. A checkpoint without it (none was attached to the run that saved it)
+  // starts the series at the next sample. Throws std::invalid_argument if the saved state is
+  // malformed or was measured with other observables options (bins, criterion).
+  void save_state(ObserverData& out) const override;
+  void on_resume(const Simulation& sim, const Sample& first) override;
   void on_sample(const Simulation& sim, const Sample& sample) override;
   void on_finish(const Simulation& sim, const RunOutcome& outcome) override;
   std::optional<RunOutcome> requested_end() const override;

@@ -23,8 +23,10 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
+#include "dem/checkpoint.hpp"
 #include "dem/observables/config.hpp"
 
 namespace dem {
@@ -71,6 +73,13 @@ class ProfileAccumulator {
   std::size_t blocks() const { return blocks_.size(); }
   std::uint64_t grains_above_max_height() const { return above_; }
   double block_time() const { return block_time_; }
+
+  // The running state (every block with its sums, the block time, cuts, the grains left out),
+  // as the arrays prefix + ".state", ".blocks" and ".sums" of `out`, for a checkpoint;
+  // restore_state puts it back, bit for bit (the geometry and options are the constructor's).
+  // Throws std::invalid_argument if `in` does not hold it or was saved with another map width.
+  void save_state(ObserverData& out, const std::string& prefix) const;
+  void restore_state(const ObserverData& in, const std::string& prefix);
 
  private:
   struct Sums {

@@ -19,8 +19,10 @@
 
 #include <cstddef>
 #include <span>
+#include <string>
 #include <vector>
 
+#include "dem/checkpoint.hpp"
 #include "dem/observables/config.hpp"
 
 namespace dem::observables {
@@ -39,6 +41,12 @@ class SteadyStateDetector {
   // Window means of the last two complete windows, and their relative changes (NaN before).
   double last_velocity_change() const { return dv_; }
   double last_energy_change() const { return dke_; }
+
+  // The running state (window sums, the previous window's means, passes, t_steady, the KE
+  // floor), as the array `name` of `out`, for a checkpoint; restore_state puts it back (the
+  // criterion is the constructor's). Throws std::invalid_argument if `in` does not hold it.
+  void save_state(ObserverData& out, const std::string& name) const;
+  void restore_state(const ObserverData& in, const std::string& name);
 
  private:
   SteadyCriterion c_;

@@ -46,11 +46,12 @@ class ResultWriter final : public Observer {
   ResultWriter(const std::string& path, ResultMetadata metadata);
 
   // Reopens the result file of a run being resumed from a checkpoint saved at checkpoint_step:
-  // drops the samples after that step (written after the checkpoint, before the crash), removes
-  // /grains/final and sets `end` back to "running"; the resumed run's samples are appended
-  // (Simulation::run calls on_resume, not on_start, so /scene and /grains/initial stay). The
-  // finished file has the same datasets and values as an uninterrupted run's, but for the
-  // wall-clock steps_per_second. The attributes case and code_version stay those of the first
+  // drops the samples and the /snapshots after that step (written after the checkpoint, before
+  // the crash), removes /grains/final and the /profiles, /maps and /summary of a run that
+  // stopped (written at on_finish only, from the whole run's observables), and sets `end` back
+  // to "running"; the resumed run's samples are appended (Simulation::run calls on_resume, not
+  // on_start, so /scene and /grains/initial stay). The finished file has the same datasets and
+  // values as an uninterrupted run's, but for the wall-clock steps_per_second. The attributes case and code_version stay those of the first
   // run (metadata gives flush_every and write_grain_states only). Throws ResultFileError if
   // the file cannot be opened read-write or does not hold every sample up to checkpoint_step
   // (the run checkpoints after on_checkpoint, which flushes, so a file it wrote always does).
@@ -67,6 +68,8 @@ class ResultWriter final : public Observer {
   ResultWriter& operator=(const ResultWriter&) = delete;
 
   void on_start(const Simulation& sim, const Sample& first) override;
+  // Resumed: the grain-snapshot schedule continues as in the uninterrupted run.
+  void on_resume(const Simulation& sim, const Sample& first) override;
   void on_sample(const Simulation& sim, const Sample& sample) override;
   void on_checkpoint(const Simulation& sim) override;  // flushes the buffered samples
   void on_finish(const Simulation& sim, const RunOutcome& outcome) override;
