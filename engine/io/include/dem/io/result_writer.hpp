@@ -51,8 +51,9 @@ class ResultWriter final : public Observer {
   // stopped (written at on_finish only, from the whole run's observables), and sets `end` back
   // to "running"; the resumed run's samples are appended (Simulation::run calls on_resume, not
   // on_start, so /scene and /grains/initial stay). The finished file has the same datasets and
-  // values as an uninterrupted run's, but for the wall-clock steps_per_second. The attributes case and code_version stay those of the first
-  // run (metadata gives flush_every and write_grain_states only). Throws ResultFileError if
+  // values as an uninterrupted run's, but for the wall-clock steps_per_second. The attributes
+  // case and code_version stay those of the first run (metadata gives flush_every and
+  // write_grain_states only). Throws ResultFileError if
   // the file cannot be opened read-write or does not hold every sample up to checkpoint_step
   // (the run checkpoints after on_checkpoint, which flushes, so a file it wrote always does).
   struct ResumeAt {
