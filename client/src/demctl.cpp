@@ -174,6 +174,13 @@ int main(int argc, char** argv) {
   plot_cmd->add_option("--sweep", plot_options.sweep, "a sweep's summary.csv");
   plot_cmd->add_option("-o,--output", plot_options.output, "prefix of the figures");
   plot_cmd->add_option("--width", plot_options.width, "sweep: only the cases of this gap W");
+  std::string state_source;
+  bool state_initial = false;
+  CLI::App* state_cmd = app.add_subcommand(
+      "final-state", "write the last state of a run (its result file) as a positions file");
+  state_cmd->add_option("RESULT", state_source, "result file (.h5)")->required();
+  state_cmd->add_option("-o,--output", output, "positions file to write")->required();
+  state_cmd->add_flag("--initial", state_initial, "the start state instead of the last one");
   CLI::App* health_cmd = app.add_subcommand(
       "health", "check that the server is serving (exit 0) or not (exit 69)");
   CLI::App* fetch_cmd = app.add_subcommand("fetch", "download a job's result file");
@@ -190,6 +197,7 @@ int main(int argc, char** argv) {
   try {
     if (*run) return run_local(case_path, output, json);
     if (*plot_cmd) return run_plot(plot_options);
+    if (*state_cmd) return write_final_state(state_source, output, state_initial);
     Session s = connect(connection, json);
     if (*submit_cmd) {
       const dem::v1::Job j = submit(s, load_case(case_path), request_id);

@@ -3,8 +3,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <H5Cpp.h>
+
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+
+#include "dem/state_io.hpp"
 
 #include "client.hpp"
 
@@ -77,6 +82,46 @@ int run_plot(const PlotOptions& o) {
       code = std::max(code, python(script("plot_result.py"), {file}));
   }
   return code == 0 ? 0 : kExitSoftware;
+}
+
+int write_final_state(const std::string& result, const std::string& output, bool initial) {
+  if (!fs::exists(result)) throw CommandError{kExitNoInput, "final-state: no file " + result};
+  const char* dataset = initial ? "/grains/initial" : "/grains/final";
+  std::vector<dem::GrainInit> grains;
+  try {
+    H5::Exception::dontPrint();
+    H5::H5File file(result, H5F_ACC_RDONLY);
+    if (!file.nameExists(dataset))
+      throw CommandError{kExitDataError, result + " has no " + dataset +
+                                             (initial ? "" : " (the run has not ended)")};
+    const H5::DataSet d = file.openDataSet(dataset);
+    hsize_t dims[2] = {0, 0};
+    if (d.getSpace().getSimpleExtentNdims() != 2 ||
+        (d.getSpace().getSimpleExtentDims(dims), dims[1] != 10))
+      throw CommandError{kExitDataError, std::string(dataset) + " of " + result +
+                                             " is not N x 10 (x y z vx vy vz wx wy wz diameter)"};
+    std::vector<double> rows(dims[0] * dims[1]);
+    if (!rows.empty()) d.read(rows.data(), H5::PredType::NATIVE_DOUBLE);
+    for (hsize_t k = 0; k < dims[0]; ++k) {
+      const double* r = &rows[k * 10];
+      dem::GrainInit g;
+      g.position = {r[0], r[1], r[2]};
+      g.velocity = {r[3], r[4], r[5]};
+      g.spin = {r[6], r[7], r[8]};
+      g.diameter = r[9];
+      grains.push_back(g);
+    }
+  } catch (const H5::Exception& e) {
+    throw CommandError{kExitDataError, "final-state: cannot read " + result + ": " +
+                                           e.getDetailMsg()};
+  }
+  std::ofstream out(output);
+  if (!out) throw CommandError{kExitCantCreate, "final-state: cannot write " + output};
+  dem::write_grain_states(out, grains);
+  if (!out) throw CommandError{kExitCantCreate, "final-state: cannot write " + output};
+  std::printf("%s: %zu grains from %s%s\n", output.c_str(), grains.size(), result.c_str(),
+              dataset);
+  return 0;
 }
 
 }  // namespace demctl

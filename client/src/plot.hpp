@@ -17,4 +17,8 @@ struct PlotOptions {
 
 int run_plot(const PlotOptions& options);
 
+// demctl final-state: the last state of a run (/grains/final, or /grains/initial with
+// `initial`) as a positions file, to start another run from it ([initial] positions).
+int write_final_state(const std::string& result, const std::string& output, bool initial);
+
 }  // namespace demctl

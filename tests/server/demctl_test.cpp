@@ -121,5 +121,57 @@ TEST_F(DemctlTest, SubmitWatchGetListFetchAgainstAServer) {
   EXPECT_NE(json_watch.output.find("\"sample\""), std::string::npos);
 }
 
+TEST_F(DemctlTest, SweepPlotAndFinalStateMakeEveryTableAndFigure) {
+  DemdProcess demd({"--slots", "2"});
+  const fs::path out = file("sweep");
+  const ProcessResult swept =
+      run_process({DEMCTL_PATH, "--server", demd.address(), "sweep", examples("quick.toml"),
+                   "--set", "scene.inclination_deg=25,35", "-o", out.string()});
+  ASSERT_EQ(swept.exit_code, 0) << swept.output;
+  for (const char* name : {"quick_inclination_deg25.h5", "quick_inclination_deg35.h5",
+                           "summary.csv", "summary.json", "jobs.csv"})
+    EXPECT_TRUE(fs::exists(out / name)) << name << "\n" << swept.output;
+  std::ifstream csv(out / "summary.csv");
+  std::string header, row;
+  std::getline(csv, header);
+  EXPECT_NE(header.find("V_L"), std::string::npos) << header;
+  EXPECT_NE(header.find("regime"), std::string::npos) << header;
+  int rows = 0;
+  while (std::getline(csv, row)) rows += row.find("SUCCEEDED") != std::string::npos;
+  EXPECT_EQ(rows, 2);
+
+  // The same sweep again finds the same jobs (idempotent) and fetches nothing twice.
+  const ProcessResult again =
+      run_process({DEMCTL_PATH, "--server", demd.address(), "sweep", examples("quick.toml"),
+                   "--set", "scene.inclination_deg=25,35", "-o", out.string()});
+  EXPECT_EQ(again.exit_code, 0) << again.output;
+
+  const ProcessResult one = run_process({DEMCTL_PATH, "plot",
+                                         (out / "quick_inclination_deg25.h5").string(), "-o",
+                                         (out / "one").string()});
+  ASSERT_EQ(one.exit_code, 0) << one.output;
+  for (const char* name : {"one_velocity.png", "one_profiles.png", "one_maps.png"})
+    EXPECT_GT(fs::file_size(out / name), 10000u) << name;
+  const ProcessResult several = run_process(
+      {DEMCTL_PATH, "plot", (out / "quick_inclination_deg25.h5").string(),
+       (out / "quick_inclination_deg35.h5").string(), "-o", (out / "both").string()});
+  ASSERT_EQ(several.exit_code, 0) << several.output;
+  EXPECT_TRUE(fs::exists(out / "both_profiles.png"));
+
+  const fs::path bed = out / "bed.txt";
+  const ProcessResult state = run_process({DEMCTL_PATH, "final-state",
+                                           (out / "quick_inclination_deg25.h5").string(), "-o",
+                                           bed.string()});
+  ASSERT_EQ(state.exit_code, 0) << state.output;
+  // A run starts from it: the grains come from the file, holdup left out.
+  const fs::path restart = write("restart.toml", "[scene]\nlength = 10\nwidth = 6\n"
+                                                 "inclination_deg = 25\n[run]\nduration = 0.1\n"
+                                                 "sample_interval = 0.05\n[initial]\npositions = \"" +
+                                                     bed.string() + "\"\n");
+  const ProcessResult restarted =
+      run_process({DEMCTL_PATH, "run", restart.string(), "-o", file("restart.h5").string()});
+  EXPECT_EQ(restarted.exit_code, 0) << restarted.output;
+}
+
 }  // namespace
 }  // namespace dem::testing
