@@ -35,6 +35,18 @@ std::string describe(std::uint64_t step, double time) {
   return s.str();
 }
 
+// Velocity-Verlet integrates a linear contact stably only for dt < 2/omega, omega the highest
+// frequency of the contact: sqrt(k_n/m_eff) normally, sqrt(k_t/((2/7) m_eff)) tangentially for
+// a sticking spring with history. Beyond it, a contact's outcome is meaningless (a head-on
+// restitution of 0.97 comes out anywhere between 0.07 and 35) without anything non-finite.
+double stability_limit(const MaterialPair& pair, double effective_mass) {
+  const PairCoefficients c = pair.resolve(effective_mass);
+  double limit = c.k_n > 0 ? 2 * std::sqrt(effective_mass / c.k_n) : HUGE_VAL;
+  if (c.k_t > 0 && c.mu > 0 && pair.tangential == TangentialLaw::kHistory)
+    limit = std::min(limit, 2 * std::sqrt((2.0 / 7.0) * effective_mass / c.k_t));
+  return limit;
+}
+
 }  // namespace
 
 struct Simulation::Impl {
@@ -72,6 +84,9 @@ struct Simulation::Impl {
   // Whatever here outlives a step must be saved by checkpoint() and put back by restore()
   // (end of this file), or a resumed run is no longer bitwise identical.
   std::size_t contacts = 0;
+
+  // Stability limits of dt for the lightest grains' contacts (stability_limit), sqrt(D/g).
+  double dt_limit_grain = HUGE_VAL, dt_limit_wall = HUGE_VAL;
 
   // The deepest overlap of the last force evaluation, as a fraction of the pair's mean diameter.
   double deepest_overlap = 0;
@@ -174,6 +189,9 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
   const double m0 = n ? g.mass.front() : 1.0;
   impl_->grain_grain = scene_.grain_grain.resolve(m0 / 2);
   impl_->grain_wall = scene_.grain_wall.resolve(m0);
+  const double m_min = n ? *std::min_element(g.mass.begin(), g.mass.end()) : 1.0;
+  impl_->dt_limit_grain = stability_limit(scene_.grain_grain, m_min / 2);
+  impl_->dt_limit_wall = stability_limit(scene_.grain_wall, m_min);
 
   impl_->neighbors.build(g);
   impl_->pair_springs.assign(impl_->neighbors.partners().size(), Vec3::Zero());
@@ -675,6 +693,44 @@ void Simulation::step(std::uint64_t count) {
     p.escaped = escaped;
   };
 
+  // Called only when dt is beyond a stability limit and some contact is open: stops the run at
+  // the first contact of a kind whose limit dt exceeds (walls first, then pairs by index).
+  auto check_stability_limit = [&] {
+    auto fail = [&](const std::string& who, const char* kind, double limit) {
+      std::ostringstream why;
+      why << describe(step_, time()) << ": " << who << " are in contact with dt = " << dt
+          << ", beyond the stability limit 2/omega = " << limit << " of a " << kind
+          << " contact (velocity-Verlet is unstable there: the contact's outcome would be "
+             "meaningless); use dt below 0.2 t_c";
+      throw SimulationError(why.str());
+    };
+    if (dt > m.dt_limit_wall) {
+      static const char* kNames[kWallCount] = {"the base", "the side wall y = 0", "the side wall y = W"};
+      for (std::size_t i = 0; i < n; ++i) {
+        const double distance[kWallCount] = {g.z[i], g.y[i], scene_.width - g.y[i]};
+        const bool present[kWallCount] = {scene_.base, scene_.side_walls, scene_.side_walls};
+        for (int w = 0; w < kWallCount; ++w)
+          if (present[w] && distance[w] < g.radius[i])
+            fail("grain " + std::to_string(i) + " and " + kNames[w], "grain/wall", m.dt_limit_wall);
+      }
+    }
+    if (dt > m.dt_limit_grain) {
+      const auto offsets = m.neighbors.offsets();
+      const auto partners = m.neighbors.partners();
+      for (std::uint32_t i = 0; i < n; ++i)
+        for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
+          const std::uint32_t j = partners[k];
+          double rx = g.x[i] - g.x[j];
+          rx -= scene_.length * std::round(rx / scene_.length);
+          const double ry = g.y[i] - g.y[j], rz = g.z[i] - g.z[j];
+          const double reach = g.radius[i] + g.radius[j];
+          if (rx * rx + ry * ry + rz * rz < reach * reach)
+            fail("grain " + std::to_string(i) + " and grain " + std::to_string(j), "grain/grain",
+                 m.dt_limit_grain);
+        }
+    }
+  };
+
   for (std::uint64_t s = 0; s < count; ++s) {
     // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
     kick();
@@ -696,6 +752,7 @@ void Simulation::step(std::uint64_t count) {
     }
     compute_forces(/*advance=*/true);
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
+    if (m.contacts > 0 && (dt > m.dt_limit_grain || dt > m.dt_limit_wall)) check_stability_limit();
 
     // Non-finite forces show up here, in the step that produced them.
     if (!std::isfinite(kick())) report_escape();
