@@ -2,12 +2,15 @@ add_subdirectory(case)
 
 # The code version written into result files: the project version and the git revision at
 # configure time ("unknown" outside a git checkout, e.g. in a source tarball).
-execute_process(COMMAND git describe --always --dirty --abbrev=10
-                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE DEM_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE
-                ERROR_QUIET RESULT_VARIABLE git_result)
-if(NOT git_result EQUAL 0)
-  set(DEM_GIT_REVISION "unknown")
+# A build without .git (a container's build context) passes -DDEM_GIT_REVISION=... instead.
+if(NOT DEM_GIT_REVISION)
+  execute_process(COMMAND git describe --always --dirty --abbrev=10
+                  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                  OUTPUT_VARIABLE DEM_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE
+                  ERROR_QUIET RESULT_VARIABLE git_result)
+  if(NOT git_result EQUAL 0)
+    set(DEM_GIT_REVISION "unknown")
+  endif()
 endif()
 configure_file(include/dem/service/version.hpp.in
                ${CMAKE_CURRENT_BINARY_DIR}/generated/dem/service/version.hpp @ONLY)
