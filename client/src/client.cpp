@@ -1,4 +1,5 @@
 #include "client.hpp"
+#include "plot.hpp"
 
 #include <filesystem>
 #include <fstream>
@@ -153,6 +154,8 @@ std::uint64_t fetch(Session& s, const std::string& name, const fs::path& output)
   }
   fs::rename(partial, output, ec);
   if (ec) throw CommandError{kExitCantCreate, "cannot move the result to " + output.string()};
+  // Grain snapshots open in ParaView through an XDMF sidecar written beside the file.
+  write_xdmf_sidecar(output.string());
   return total;
 }
 

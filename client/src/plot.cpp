@@ -7,7 +7,9 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <algorithm>
 #include <fstream>
+#include <sstream>
 
 #include "dem/state_io.hpp"
 
@@ -82,6 +84,82 @@ int run_plot(const PlotOptions& o) {
       code = std::max(code, python(script("plot_result.py"), {file}));
   }
   return code == 0 ? 0 : kExitSoftware;
+}
+
+namespace {
+
+// One grid of the temporal collection: columns of an N x 10 dataset through hyperslabs.
+void xdmf_grid(std::ostream& out, const std::string& file, const std::string& dataset,
+               const std::string& name, double time, hsize_t n) {
+  const auto columns = [&](int first, int count) {
+    std::ostringstream s;
+    s << "<DataItem ItemType=\"HyperSlab\" Dimensions=\"" << n << " " << count
+      << "\" Type=\"HyperSlab\"><DataItem Dimensions=\"3 2\" Format=\"XML\">0 " << first
+      << " 1 1 " << n << " " << count << "</DataItem><DataItem Dimensions=\"" << n
+      << " 10\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << file << ":"
+      << dataset << "</DataItem></DataItem>";
+    return s.str();
+  };
+  out << "   <Grid Name=\"" << name << "\" GridType=\"Uniform\">\n"
+      << "    <Time Value=\"" << time << "\"/>\n"
+      << "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << n
+      << "\" NodesPerElement=\"1\"/>\n"
+      << "    <Geometry GeometryType=\"XYZ\">" << columns(0, 3) << "</Geometry>\n"
+      << "    <Attribute Name=\"velocity\" AttributeType=\"Vector\" Center=\"Node\">"
+      << columns(3, 3) << "</Attribute>\n"
+      << "    <Attribute Name=\"spin\" AttributeType=\"Vector\" Center=\"Node\">"
+      << columns(6, 3) << "</Attribute>\n"
+      << "    <Attribute Name=\"diameter\" AttributeType=\"Scalar\" Center=\"Node\">"
+      << columns(9, 1) << "</Attribute>\n"
+      << "   </Grid>\n";
+}
+
+}  // namespace
+
+std::string write_xdmf_sidecar(const std::string& result) {
+  struct State {
+    std::string dataset, name;
+    double time;
+    hsize_t n;
+  };
+  std::vector<State> states;
+  try {
+    H5::Exception::dontPrint();
+    H5::H5File file(result, H5F_ACC_RDONLY);
+    const auto add = [&](const std::string& dataset, const std::string& name) {
+      const H5::DataSet d = file.openDataSet(dataset);
+      hsize_t dims[2] = {0, 0};
+      if (d.getSpace().getSimpleExtentNdims() != 2) return;
+      d.getSpace().getSimpleExtentDims(dims);
+      if (dims[1] != 10 || dims[0] == 0) return;
+      double time = 0;
+      if (d.attrExists("time")) d.openAttribute("time").read(H5::PredType::NATIVE_DOUBLE, &time);
+      states.push_back({dataset, name, time, dims[0]});
+    };
+    if (file.nameExists("snapshots")) {
+      H5::Group group = file.openGroup("snapshots");
+      for (hsize_t k = 0; k < group.getNumObjs(); ++k) {
+        const std::string name = group.getObjnameByIdx(k);
+        add("/snapshots/" + name, name);
+      }
+    }
+    if (file.nameExists("grains/final")) add("/grains/final", "final");
+  } catch (const H5::Exception&) {
+    return {};
+  }
+  if (states.empty()) return {};
+  std::stable_sort(states.begin(), states.end(),
+                   [](const State& a, const State& b) { return a.time < b.time; });
+  const fs::path sidecar = fs::path(result).replace_extension(".xdmf");
+  std::ofstream out(sidecar);
+  // The HDF5 file is named relative to the sidecar: the two travel together.
+  const std::string file = fs::path(result).filename().string();
+  out << "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
+      << "  <Grid Name=\"grains\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+  out.precision(17);
+  for (const State& s : states) xdmf_grid(out, file, s.dataset, s.name, s.time, s.n);
+  out << "  </Grid>\n </Domain>\n</Xdmf>\n";
+  return out ? sidecar.string() : std::string();
 }
 
 int write_final_state(const std::string& result, const std::string& output, bool initial) {

@@ -19,6 +19,11 @@ int run_plot(const PlotOptions& options);
 
 // demctl final-state: the last state of a run (/grains/final, or /grains/initial with
 // `initial`) as a positions file, to start another run from it ([initial] positions).
+// Writes RESULT.xdmf beside a result file that has grain snapshots (/snapshots, then
+// /grains/final), so that ParaView opens them as a time series of points with their velocity,
+// spin and diameter. Returns the sidecar's path, or empty if the file has no grain states.
+std::string write_xdmf_sidecar(const std::string& result);
+
 int write_final_state(const std::string& result, const std::string& output, bool initial);
 
 }  // namespace demctl

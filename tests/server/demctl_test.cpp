@@ -4,6 +4,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <sstream>
 
 #include "test_server.hpp"
 
@@ -41,6 +43,12 @@ TEST_F(DemctlTest, RunWritesTheResultFileWithNoServer) {
   EXPECT_NE(r.output.find("steps/s"), std::string::npos);
   H5::H5File h5(output.string(), H5F_ACC_RDONLY);
   EXPECT_TRUE(h5.nameExists("/timeseries/mean_velocity"));
+  // The XDMF sidecar that lets ParaView open the grain states.
+  std::ifstream xdmf(file("quick.xdmf"));
+  std::stringstream text;
+  text << xdmf.rdbuf();
+  EXPECT_NE(text.str().find("Polyvertex"), std::string::npos);
+  EXPECT_NE(text.str().find("quick.h5:/grains/final"), std::string::npos) << text.str();
 }
 
 TEST_F(DemctlTest, ExitCodesFollowSysexits) {
@@ -105,6 +113,35 @@ TEST_F(DemctlTest, SubmitWatchGetListFetchAgainstAServer) {
   ASSERT_EQ(fetched.exit_code, 0) << fetched.output;
   H5::H5File h5(output.string(), H5F_ACC_RDONLY);
   EXPECT_TRUE(h5.nameExists("/timeseries/kinetic_energy"));
+
+  // An interrupted download resumes from its .partial file; one that does not match the
+  // result's SHA-256 is refused and removed.
+  {
+    std::ifstream whole(output, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(whole)), std::istreambuf_iterator<char>());
+    const fs::path again = file("again.h5");
+    fs::path partial = again;
+    partial += ".partial";
+    std::ofstream(partial, std::ios::binary).write(bytes.data(), bytes.size() / 3);
+    const ProcessResult resumed =
+        run_process({DEMCTL_PATH, "--server", server, "fetch", name, "-o", again.string()});
+    ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+    std::ifstream got(again, std::ios::binary);
+    EXPECT_EQ(std::string((std::istreambuf_iterator<char>(got)), std::istreambuf_iterator<char>()),
+              bytes);
+    std::string corrupt = bytes.substr(0, bytes.size() / 3);
+    corrupt[corrupt.size() / 2] ^= 0x5a;
+    const fs::path bad = file("bad.h5");
+    fs::path bad_partial = bad;
+    bad_partial += ".partial";
+    std::ofstream(bad_partial, std::ios::binary).write(corrupt.data(), corrupt.size());
+    const ProcessResult refused =
+        run_process({DEMCTL_PATH, "--server", server, "fetch", name, "-o", bad.string()});
+    EXPECT_EQ(refused.exit_code, 74) << refused.output;
+    EXPECT_NE(refused.output.find("SHA-256"), std::string::npos) << refused.output;
+    EXPECT_FALSE(fs::exists(bad));
+    EXPECT_FALSE(fs::exists(bad_partial));
+  }
 
   const ProcessResult health = run_process({DEMCTL_PATH, "--server", server, "health"});
   EXPECT_EQ(health.exit_code, 0) << health.output;

@@ -275,6 +275,50 @@ TEST(Integration, SameRequestIdGivesTheSameJob) {
   EXPECT_EQ(first.name(), second.name());
 }
 
+TEST(Integration, FullQueueAndCasesBeyondTheLimitsAreRefusedNamingTheLimit) {
+  DemdProcess demd({"--slots", "1", "--max-queued", "1", "--max-grains", "1000",
+                    "--max-duration", "1000", "--max-result-mib", "10"});
+  auto stub = demd.stub();
+  dem::v1::Case c = quick_case();
+  c.mutable_run()->set_duration(900);  // runs for minutes: the slot stays busy
+  grpc::Status status;
+  submit(*stub, c, &status);  // runs
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  for (int i = 0; i < 400; ++i) {  // until it has left the queue for the slot
+    dem::v1::ListJobsRequest request;
+    dem::v1::ListJobsResponse response;
+    grpc::ClientContext context;
+    stub->ListJobs(&context, request, &response);
+    if (response.jobs(0).state() == dem::v1::RUNNING) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  submit(*stub, c, &status);  // waits
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  submit(*stub, c, &status);  // one too many
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(status.error_message().find("max-queued"), std::string::npos)
+      << status.error_message();
+
+  dem::v1::Case big = quick_case();
+  big.mutable_scene()->set_holdup(20);  // about 2300 grains
+  submit(*stub, big, &status);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("max_grains"), std::string::npos)
+      << status.error_message();
+  dem::v1::Case longer = quick_case();
+  longer.mutable_run()->set_duration(2000);
+  submit(*stub, longer, &status);
+  EXPECT_NE(status.error_message().find("max_duration"), std::string::npos)
+      << status.error_message();
+  dem::v1::Case chatty = quick_case();
+  chatty.mutable_run()->set_duration(900);
+  chatty.mutable_run()->set_sample_interval(1e-4);  // 9 million samples
+  submit(*stub, chatty, &status);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("max_result_bytes"), std::string::npos)
+      << status.error_message();
+}
+
 TEST(Integration, SigtermStopsTheServerPromptly) {
   DemdProcess demd;
   auto stub = demd.stub();
