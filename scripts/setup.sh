@@ -13,6 +13,7 @@ packages=(
   libcli11-dev libtomlplusplus-dev libspdlog-dev nlohmann-json3-dev
   libsqlite3-dev libssl-dev openssl
   python3-h5py python3-numpy python3-matplotlib
+  slurm-wlm munge  # the `slurm` tests' one-node cluster (scripts/slurm_cluster.sh)
 )
 
 if [[ "${1:-}" == "--bench" ]]; then

@@ -26,6 +26,7 @@ add_library(dem_service STATIC
   src/executor.cpp
   src/job_store.cpp
   src/job_runner.cpp
+  src/slurm_backend.cpp
   src/sha256.cpp
   src/job_manager.cpp
   src/grpc_service.cpp
@@ -39,3 +40,8 @@ target_link_libraries(dem_service PUBLIC dem_case dem_proto dem_engine
 add_executable(demd src/demd_main.cpp)
 target_link_libraries(demd PRIVATE dem_service CLI11::CLI11 spdlog::spdlog)
 install(TARGETS demd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# dem-worker: runs one job on a compute node for the Slurm backend (docs/slurm.md).
+add_executable(dem-worker src/worker_main.cpp)
+target_link_libraries(dem-worker PRIVATE dem_service CLI11::CLI11 spdlog::spdlog)
+install(TARGETS dem-worker RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

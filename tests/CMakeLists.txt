@@ -6,6 +6,7 @@ add_subdirectory(engine)
 add_subdirectory(io)
 add_subdirectory(case)
 add_subdirectory(server)
+add_subdirectory(slurm)
 add_subdirectory(stress)
 # The container image (label `container`): skipped unless DEM_CONTAINER_TEST=1, see README.
 add_subdirectory(container)

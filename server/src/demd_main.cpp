@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include "dem/service/server.hpp"
+#include "dem/service/slurm_backend.hpp"
 
 int main(int argc, char** argv) {
   dem::service::ServerOptions options;
@@ -51,6 +52,41 @@ int main(int argc, char** argv) {
                "listen on a non-loopback address without TLS (tokens and results in the clear)");
   app.add_flag("--reflection", options.reflection,
                "serve gRPC server reflection (the schema; not token-checked)");
+  // Where jobs run (docs/slurm.md).
+  std::string executor = "local";
+  dem::service::SlurmOptions slurm;
+  double slurm_poll_s = 5;
+  app.add_option("--executor", executor,
+                 "where jobs run: local (in this process) or slurm (one sbatch job each; "
+                 "--slots is then how many are in Slurm at once, default 100)")
+      ->check(CLI::IsMember({"local", "slurm"}))
+      ->capture_default_str();
+  app.add_option("--slurm-partition", slurm.partition, "sbatch --partition (default: the cluster's)");
+  app.add_option("--slurm-account", slurm.account, "sbatch --account");
+  app.add_option("--slurm-time", slurm.time_limit,
+                 "sbatch --time per attempt, e.g. 4:00:00 (a job that reaches it is requeued "
+                 "from its checkpoint)");
+  app.add_option("--slurm-cpus", slurm.cpus_per_job,
+                 "sbatch --cpus-per-task (0: the case's run.threads)")
+      ->capture_default_str();
+  app.add_option("--slurm-worker", slurm.worker,
+                 "dem-worker as the compute nodes see it (default: the one next to demd)");
+  app.add_option("--slurm-poll", slurm_poll_s, "seconds between Slurm state queries per job")
+      ->check(CLI::Range(0.05, 3600.0))
+      ->capture_default_str();
+  app.add_option("--slurm-max-requeues", slurm.max_requeues,
+                 "requeues after a time limit, node failure or dead worker before FAILED")
+      ->capture_default_str();
+  app.add_option("--slurm-sbatch-arg", slurm.extra_sbatch_args,
+                 "an extra sbatch argument, as --slurm-sbatch-arg=--qos=long (repeatable)");
+  double slurm_grace_s = 60;
+  app.add_option("--slurm-outcome-grace", slurm_grace_s,
+                 "seconds a Slurm job may look ended before its outcome file shows (NFS "
+                 "attribute caches); then its worker is taken for dead and the job requeued")
+      ->check(CLI::Range(0.0, 3600.0))
+      ->capture_default_str();
+  app.add_option("--slurm-bin-dir", slurm.slurm_bin_dir,
+                 "folder of sbatch, scontrol, scancel, squeue (default: PATH)");
   CLI11_PARSE(app, argc, argv);
   // Logs go to stderr, as a service manager or a container runtime expects.
   spdlog::set_default_logger(spdlog::stderr_color_mt("demd"));
@@ -59,6 +95,34 @@ int main(int argc, char** argv) {
     return 64;
   }
   options.limits.max_result_bytes = max_result_mib << 20;
+  if (executor == "slurm") {
+    if (app.count("--slots") == 0) options.slots = 100;
+    if (app.count("--slurm-worker") == 0) {
+      std::error_code ec;
+      const auto self = std::filesystem::read_symlink("/proc/self/exe", ec);
+      if (!ec) slurm.worker = self.parent_path() / "dem-worker";
+    }
+    if (!slurm.worker.is_absolute())
+      spdlog::warn("--slurm-worker {} is not an absolute path: the compute nodes look it up on "
+                   "their PATH",
+                   slurm.worker.string());
+    else if (!std::filesystem::exists(slurm.worker))
+      spdlog::warn("--slurm-worker {} does not exist on this machine (it must on the compute "
+                   "nodes)",
+                   slurm.worker.string());
+    slurm.poll_interval = std::chrono::milliseconds(static_cast<long long>(slurm_poll_s * 1000));
+    slurm.outcome_grace = std::chrono::milliseconds(static_cast<long long>(slurm_grace_s * 1000));
+    spdlog::info("executor slurm: worker {}, partition {}, account {}, time {}, cpus {}, "
+                 "poll {} s, at most {} requeue(s); the data folder must be shared with the "
+                 "compute nodes",
+                 slurm.worker.string(), slurm.partition.empty() ? "(default)" : slurm.partition,
+                 slurm.account.empty() ? "(default)" : slurm.account,
+                 slurm.time_limit.empty() ? "(partition's)" : slurm.time_limit,
+                 slurm.cpus_per_job == 0 ? std::string("(run.threads)")
+                                         : std::to_string(slurm.cpus_per_job),
+                 slurm_poll_s, slurm.max_requeues);
+    options.backend = [slurm] { return std::make_unique<dem::service::SlurmBackend>(slurm); };
+  }
   if (!token_file.empty()) {
     std::ifstream in(token_file);
     std::getline(in, options.token);

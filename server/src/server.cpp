@@ -46,7 +46,8 @@ Server::Server(ServerOptions options) : options_(std::move(options)) {
                         .max_queued = options_.max_queued,
                         .code_version = code_version(),
                         .checkpoint_every_steps = options_.checkpoint_every_steps},
-      std::make_unique<LocalExecutor>(options_.slots));
+      std::make_unique<LocalExecutor>(options_.slots),
+      options_.backend ? options_.backend() : nullptr);
   const bool tls = !options_.tls_cert.empty() || !options_.tls_key.empty();
   if (tls && (options_.tls_cert.empty() || options_.tls_key.empty()))
     throw std::runtime_error("TLS needs both a certificate (--tls-cert) and a key (--tls-key)");

@@ -3,6 +3,7 @@
 // very same service as a remote one).
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -28,6 +29,9 @@ struct ServerOptions {
   bool reflection = false;  // gRPC server reflection (schema only; not token-checked)
   std::size_t max_request_bytes = 64 << 20;  // a case with 40,000 grains is about 4 MB
   std::uint64_t checkpoint_every_steps = 50'000;
+  // Where jobs run: made once when the server starts; unset, in this process (LocalBackend).
+  // `demd --executor slurm` gives a SlurmBackend.
+  std::function<std::unique_ptr<JobBackend>()> backend;
 };
 
 // True for 127.0.0.0/8, [::1], localhost, and unix sockets.
