@@ -841,6 +841,27 @@ std::vector<GrainInit> Simulation::grain_states() const {
   return out;
 }
 
+// Empty unless the sample's energy balance is off by more than the scene allows (see
+// Scene::max_energy_residual_fraction): then why, for the run's failure message.
+std::string Simulation::energy_balance_fault(const Sample& s) const {
+  if (scene_.max_energy_residual_fraction <= 0) return {};
+  const EnergyAudit& e = s.energy;
+  const double moved = std::abs(e.gravity_work) + std::abs(e.dissipated_normal_damping) +
+                       std::abs(e.dissipated_tangential_damping) +
+                       std::abs(e.dissipated_sliding) + e.kinetic_translational +
+                       e.kinetic_rotational + std::abs(e.elastic);
+  const double budget = std::max(moved, 1e-3 * static_cast<double>(grains_.size()));
+  const double ratio = std::abs(e.residual) / budget;
+  if (!(ratio > scene_.max_energy_residual_fraction)) return {};
+  std::ostringstream m;
+  m << describe(s.step, s.time) << ": the energy balance is off by " << e.residual
+    << " mgD, " << ratio << " of the " << budget << " mgD that moved (limit "
+    << scene_.max_energy_residual_fraction << "): dt = " << scene_.dt
+    << " is too large for this packing (shortest collision time t_c = "
+    << shortest_collision_time(scene_) << "); lower run.dt";
+  return m.str();
+}
+
 RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token stop,
                            CheckpointSink* sink, std::uint64_t checkpoint_every_steps) {
   using Clock = std::chrono::steady_clock;
@@ -903,6 +924,11 @@ RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token
       last_time = now;
       last_step = step_;
       for (Observer* o : observers) o->on_sample(*this, s);
+      if (std::string why = energy_balance_fault(s); !why.empty()) {
+        outcome.end = RunEnd::kFailed;
+        outcome.message = std::move(why);
+        break;
+      }
       if (const std::optional<RunOutcome> end = requested_end(observers)) {
         outcome = *end;  // an observer ends the run (stop = until_steady)
         break;

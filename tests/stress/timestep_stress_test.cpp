@@ -199,14 +199,28 @@ TEST(TimeStep, BedAtHalfTheLimitSettlesStably) {
   // For the record (docs/stability.md): the study's dt = 1e-4, 0.3 and 0.7 of the limit.
   bed_run(1e-4 / kLimitGrainGrain);
   bed_run(0.3);
-  bed_run(0.7);
+}
+
+// At 0.7 of the pair's limit the bed is beyond its own: nothing overflows and no overlap is
+// deep, but the energy balance is off by most of what moved (0.97 of the gravity work). The
+// engine's energy-balance check stops it instead of handing back a finite, wrong result.
+TEST(TimeStep, BedAtSevenTenthsOfTheLimitIsStoppedByTheEnergyBalance) {
+  const BedRun b = bed_run(0.7);
+  ASSERT_EQ(b.outcome.end, RunEnd::kFailed) << "residual/gravity work "
+                                            << b.residual / b.gravity_work;
+  expect_message_has(b.outcome.message, "the energy balance is off by");
+  expect_message_has(b.outcome.message, "lower run.dt");
 }
 
 TEST(TimeStep, BedAtNineTenthsOfTheLimitBlowsUpAndIsStopped) {
   const BedRun b = bed_run(0.9);
   ASSERT_EQ(b.outcome.end, RunEnd::kFailed);
-  expect_message_has(b.outcome.message, "overlap of grain ");
-  expect_message_has(b.outcome.message, "beyond the limit 0.3");
+  // Whichever check sees it first: the energy balance at a sample, or an overlap beyond 0.3 D.
+  const std::string& m = b.outcome.message;
+  EXPECT_TRUE(m.find("the energy balance is off by") != std::string::npos ||
+              (m.find("overlap of grain ") != std::string::npos &&
+               m.find("beyond the limit 0.3") != std::string::npos))
+      << m;
 }
 
 TEST(TimeStep, BedBeyondTheLimitIsStoppedAtItsFirstContact) {

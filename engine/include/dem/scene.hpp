@@ -59,6 +59,12 @@ struct Scene {
   // Blow-up detection: an overlap deeper than this fraction of the pair's mean diameter stops
   // the run (the linear law means nothing there, and centres can pass through each other).
   double max_overlap_fraction = 0.3;
+  // An energy balance whose residual exceeds this fraction of the energy that moved (gravity
+  // work, dissipation, kinetic and elastic energy; at least 1e-3 mgD a grain) stops the run at
+  // a sample: a time step too large for the packing (a bed is stiffer than a pair) gives
+  // finite but wrong results long before anything overflows. A sound run stays near 1e-4;
+  // a bed at 0.5 of a pair's stability limit near 0.07. 0 turns the check off.
+  double max_energy_residual_fraction = 0.25;
 
   // Gravity vector in the channel frame: g (sin theta, 0, -cos theta).
   Vec3 gravity_vector() const;

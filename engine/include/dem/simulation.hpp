@@ -97,6 +97,7 @@ class Simulation {
   void compute_forces_impl(bool advance);
   void carry_contact_history();
   [[noreturn]] void report_deep_overlap() const;
+  std::string energy_balance_fault(const Sample& s) const;
   [[noreturn]] void report_escape() const;  // throws SimulationError naming the grain and the cause
   void restore(const SimulationState& state);  // checkpoint.cpp's inverse, for the constructor
 
