@@ -254,8 +254,8 @@ TEST_F(Slurm, KilledWorkerIsRequeuedAndFinishesFromItsCheckpoint) {
   const std::filesystem::path data = make_temp_dir("slurm-kill");
   auto demd = start_demd(data);
   auto stub = demd->stub();
-  // The quick case runs about 30,000 steps/s on one core: 600,000 steps, some 20 s.
-  const dem::v1::Case c = case_of_duration(60);
+  // The quick case runs 30,000 to 60,000 steps/s on one core: 1,000,000 steps, 15 s or more.
+  const dem::v1::Case c = case_of_duration(100);
   const std::string name = submit(*stub, c);
   const std::filesystem::path folder = folder_of(data, name);
   std::vector<dem::v1::Sample> samples;
@@ -349,7 +349,8 @@ TEST_F(Slurm, WorkerThatKeepsDyingFailsNamingTheSlurmState) {
 
 TEST_F(Slurm, RestartedServerReattachesToTheRunningBatchJob) {
   const std::filesystem::path data = make_temp_dir("slurm-restart");
-  const dem::v1::Case c = case_of_duration(40);
+  // Long enough to be still running when the second server starts (some 20 s or more).
+  const dem::v1::Case c = case_of_duration(300);
   std::string name, id;
   std::filesystem::path folder;
   {
@@ -376,6 +377,7 @@ TEST_F(Slurm, RestartedServerReattachesToTheRunningBatchJob) {
   std::this_thread::sleep_for(1500ms);
   EXPECT_GT(lines(), before) << "the worker stopped with the server";
 
+  ASSERT_EQ(slurm_field(id, "JobState"), "RUNNING") << "the run ended before the restart";
   auto demd = start_demd(data);
   auto stub = demd->stub();
   std::vector<dem::v1::Sample> samples;
