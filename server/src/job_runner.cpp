@@ -25,6 +25,17 @@ class SampleObserver final : public dem::Observer {
 
 }  // namespace
 
+void to_proto(const dem::Sample& s, dem::v1::Sample& out) {
+  out.set_step(s.step);
+  out.set_time(s.time);
+  out.set_end_time(s.end_time);
+  out.mutable_mean_velocity()->set_x(s.mean_velocity.x());
+  out.mutable_mean_velocity()->set_y(s.mean_velocity.y());
+  out.mutable_mean_velocity()->set_z(s.mean_velocity.z());
+  out.set_kinetic_energy(s.kinetic_energy);
+  out.set_steps_per_second(s.steps_per_second);
+}
+
 dem::v1::Profiles to_proto(const dem::observables::LiveProfiles& p) {
   dem::v1::Profiles out;
   out.set_time(p.time);

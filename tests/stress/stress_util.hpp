@@ -25,19 +25,7 @@ inline dem::v1::Case channel_case(double length, double width, double inclinatio
   c.mutable_scene()->set_length(length);
   c.mutable_scene()->set_width(width);
   c.mutable_scene()->set_inclination_deg(inclination_deg);
-  for (const GrainInit& g : grains) {
-    dem::v1::GrainState* s = c.mutable_initial()->add_grains();
-    s->set_x(g.position.x());
-    s->set_y(g.position.y());
-    s->set_z(g.position.z());
-    s->set_vx(g.velocity.x());
-    s->set_vy(g.velocity.y());
-    s->set_vz(g.velocity.z());
-    s->set_wx(g.spin.x());
-    s->set_wy(g.spin.y());
-    s->set_wz(g.spin.z());
-    if (g.diameter != 1.0) s->set_diameter(g.diameter);
-  }
+  dem::service::add_grains(grains, *c.mutable_initial());
   return c;
 }
 

@@ -152,9 +152,14 @@ dem::v1::Case load_case_file(const std::filesystem::path& path) {
   if (grains.empty())
     throw CaseError("initial.positions", "'" + positions.string() + "' holds no grains");
 
+  add_grains(grains, *c.mutable_initial());
+  return c;
+}
+
+void add_grains(const std::vector<GrainInit>& grains, dem::v1::Initial& initial) {
   // Generated setters, not reflection: a positions file may hold tens of thousands of grains.
-  auto* out = c.mutable_initial()->mutable_grains();
-  out->Reserve(static_cast<int>(grains.size()));
+  auto* out = initial.mutable_grains();
+  out->Reserve(out->size() + static_cast<int>(grains.size()));
   for (const GrainInit& g : grains) {
     dem::v1::GrainState* s = out->Add();
     s->set_x(g.position.x());
@@ -169,7 +174,6 @@ dem::v1::Case load_case_file(const std::filesystem::path& path) {
     // Absent means D = 1; leaving it out keeps the JSON of a monodisperse case short.
     if (g.diameter != 1.0) s->set_diameter(g.diameter);
   }
-  return c;
 }
 
 }  // namespace dem::service

@@ -46,6 +46,8 @@ struct JobOutcome {
 };
 
 using SampleSink = std::function<void(const dem::Sample&)>;
+// A sample as the WatchJob stream and the Slurm worker's events file carry it.
+void to_proto(const dem::Sample& s, dem::v1::Sample& out);
 // Live height profiles, as they go into a WatchJob stream.
 using ProfilesSink = std::function<void(const dem::v1::Profiles&)>;
 

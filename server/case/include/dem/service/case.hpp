@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "dem/scene.hpp"
 #include "dem/v1/dem.pb.h"
@@ -43,6 +44,9 @@ dem::v1::Case parse_case_json(std::string_view text, std::string_view source = "
 // positions file (relative paths are relative to the case file's folder) is read into
 // initial.grains, so that the case travels whole to a server that never opens client paths.
 dem::v1::Case load_case_file(const std::filesystem::path& path);
+
+// Appends grains to a case's start state (initial.grains), diameter left out when it is D.
+void add_grains(const std::vector<dem::GrainInit>& grains, dem::v1::Initial& initial);
 
 // The case as protobuf JSON (field names as in the case file), for the result file's `case`
 // attribute and for `--json` output.
