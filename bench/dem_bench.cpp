@@ -54,6 +54,14 @@ std::uint64_t peak_rss_bytes() {
   return static_cast<std::uint64_t>(u.ru_maxrss) * 1024;  // Linux reports kilobytes
 }
 
+// User + system time of the process, s.
+double cpu_seconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
 double kinetic_energy_per_grain(const dem::Simulation& sim) {
   const dem::Sample s = sim.sample();
   return s.kinetic_energy / static_cast<double>(std::max<std::size_t>(1, sim.grain_count()));
@@ -170,9 +178,14 @@ int main(int argc, char** argv) {
     if (warmup) sim.step(warmup);
     const std::uint64_t rebuilds_before = sim.neighbor_rebuilds();
     const auto t0 = std::chrono::steady_clock::now();
+    const double cpu0 = cpu_seconds();
     sim.step(steps);
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // CPU time of all threads: on a shared, oversubscribed machine the wall time counts the
+    // time slices other processes took, the CPU time does not (for one thread it is the
+    // measure to compare; for several, wall / cpu shows how much they waited).
+    const double cpu = cpu_seconds() - cpu0;
     const std::uint64_t rebuilds = sim.neighbor_rebuilds() - rebuilds_before;
     const double grains = static_cast<double>(sim.grain_count());
     const double throughput = wall > 0 ? grains * static_cast<double>(steps) / wall : 0;
@@ -184,11 +197,11 @@ int main(int argc, char** argv) {
     if (json) {
       std::printf(
           "{\"particle_steps_per_second\": %.6g, \"steps\": %llu, \"grains\": %zu, "
-          "\"threads\": %u, \"wall_seconds\": %.6g, \"rebuilds\": %llu, "
+          "\"threads\": %u, \"wall_seconds\": %.6g, \"cpu_seconds\": %.6g, \"rebuilds\": %llu, "
           "\"contacts_per_grain\": %.6g, \"peak_rss_bytes\": %llu, \"state_bytes_per_grain\": "
           "%.6g, \"simd\": \"%s\", \"command\": \"%s\"}\n",
           throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
-          wall, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
+          wall, cpu, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
           static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
           DEM_BENCH_SIMD, json_escape(command).c_str());
     } else {
@@ -199,6 +212,7 @@ int main(int argc, char** argv) {
       std::printf("steps:               %llu (dt = %g)\n", static_cast<unsigned long long>(steps),
                   scene.dt);
       std::printf("wall seconds:        %.4f\n", wall);
+      std::printf("cpu seconds:         %.4f (all threads)\n", cpu);
       std::printf("grain-steps/s:       %.4g\n", throughput);
       std::printf("rebuilds:            %llu\n", static_cast<unsigned long long>(rebuilds));
       std::printf("contacts per grain:  %.3f (at the end)\n", contacts_per_grain);

@@ -17,6 +17,14 @@ if(OpenMP_CXX_FOUND)
   target_link_libraries(dem_engine PUBLIC OpenMP::OpenMP_CXX)
 endif()
 target_compile_definitions(dem_engine PUBLIC EIGEN_DONT_PARALLELIZE)
+# sqrt without errno: otherwise every sqrt of a value the compiler cannot prove >= 0 keeps a
+# branch to the library call, and the contact loops cannot run in vector lanes. The engine
+# never reads errno.
+# No contraction of a * b + c into fused multiply-adds: the compiler contracts the vector body
+# of a loop and its scalar remainder differently, so a contact's force would depend on its
+# lane, that is on the neighbour list, and results on when the list was rebuilt.
+target_compile_options(dem_engine PUBLIC $<$<COMPILE_LANGUAGE:CXX>:-fno-math-errno>
+                                         $<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=off>)
 
 # Sinks fed by observers: the HDF5 result file.
 add_subdirectory(io)

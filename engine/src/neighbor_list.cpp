@@ -114,8 +114,12 @@ void NeighborList::build(const GrainArrays& g) {
   partners_.resize(pairs_.size());
   std::copy(offsets_.begin(), offsets_.end() - 1, row_count_.begin());
   for (const auto& [i, j] : pairs_) partners_[row_count_[i]++] = j;
-  for (std::size_t i = 0; i < n; ++i)
+  pair_rows_.resize(partners_.size());
+  for (std::size_t i = 0; i < n; ++i) {
     std::sort(partners_.begin() + offsets_[i], partners_.begin() + offsets_[i + 1]);
+    std::fill(pair_rows_.begin() + offsets_[i], pair_rows_.begin() + offsets_[i + 1],
+              static_cast<std::uint32_t>(i));
+  }
 
   // The scratch of a build is half the list's memory again: give it back (a rebuild every few
   // dozen steps reallocates it at a cost the build itself dwarfs).
@@ -139,7 +143,7 @@ std::size_t NeighborList::bytes() const {
   auto add = [&bytes](const auto&... v) {
     ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
   };
-  add(offsets_, partners_, previous_offsets_, previous_partners_, x_at_build_, y_at_build_,
+  add(offsets_, partners_, pair_rows_, previous_offsets_, previous_partners_, x_at_build_, y_at_build_,
       z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, pairs_, near_wall_[0],
       near_wall_[1], near_wall_[2]);
   return bytes;

@@ -41,6 +41,9 @@ class NeighborList {
   // Compressed rows: partners of i are partners()[offsets()[i] .. offsets()[i+1]), sorted, > i.
   std::span<const std::uint32_t> offsets() const { return offsets_; }
   std::span<const std::uint32_t> partners() const { return partners_; }
+  // The row (the lower grain i) of each pair, aligned with partners(): lets the force loop run
+  // over pairs in blocks that span rows.
+  std::span<const std::uint32_t> pair_rows() const { return pair_rows_; }
   std::span<const std::uint32_t> previous_offsets() const { return previous_offsets_; }
   std::span<const std::uint32_t> previous_partners() const { return previous_partners_; }
   std::uint64_t builds() const { return builds_; }
@@ -57,7 +60,7 @@ class NeighborList {
 
  private:
   double length_, width_, skin_;
-  std::vector<std::uint32_t> offsets_, partners_, previous_offsets_, previous_partners_;
+  std::vector<std::uint32_t> offsets_, partners_, pair_rows_, previous_offsets_, previous_partners_;
   std::vector<double> x_at_build_, y_at_build_, z_at_build_;
   std::uint64_t builds_ = 0;
   // Scratch, kept to avoid reallocating at every build.

@@ -49,6 +49,14 @@ double stability_limit(const MaterialPair& pair, double effective_mass) {
 
 }  // namespace
 
+// What the force evaluation leaves per grain for the kicks, interleaved (Impl::loads): the
+// force and the dissipative part of the normal contact forces (mg), then the tangential contact
+// forces (mg) and the torque (mgD), which frictionless scenes leave at zero. The works of the
+// dissipative normal and the tangential forces in the kicks are the audit's measure of the
+// losses (see step()).
+enum LoadSlot : int { kFx, kFy, kFz, kDnx, kDny, kDnz, kFtx, kFty, kFtz, kTx, kTy, kTz };
+constexpr int kLoad = 12, kFrictionlessLoad = 6;
+
 struct Simulation::Impl {
   explicit Impl(const Scene& scene) : neighbors(scene.length, scene.width, scene.neighbor_skin) {
 #ifdef _OPENMP
@@ -57,8 +65,8 @@ struct Simulation::Impl {
   }
 
   NeighborList neighbors;
-  // Tangential springs of grain/grain contacts, aligned with neighbors.partners().
-  std::vector<Vec3> pair_springs;
+  // Tangential springs of grain/grain contacts, aligned with neighbors.partners(), D.
+  std::vector<double> spring_x, spring_y, spring_z;
   // Tangential springs of grain/wall contacts, kWallCount per grain.
   std::vector<Vec3> wall_springs;
 
@@ -69,7 +77,9 @@ struct Simulation::Impl {
   // Per grain, from the last force evaluation: the dissipative part of the normal contact
   // forces (damping, clip) and the tangential contact forces. Their work in the kicks is
   // measured for the energy audit (see step()).
-  std::vector<double> dnx, dny, dnz, ftx, fty, ftz;
+  // Interleaved, kLoad per grain (Load): what a contact adds to both its grains lies together,
+  // in two cache lines, and the pair loop's additions to grain j cost a few vector operations.
+  std::vector<double> loads;
   double spring_energy = 0;  // (1/2) k_t |xi|^2 over all contacts, at the last evaluation
   // All the tangential losses, measured; dissipated.tangential_damping sums the contacts'
   // estimates of the damping part, and sliding is the rest.
@@ -99,10 +109,8 @@ struct Simulation::Impl {
   // same run to run for a given thread count, without atomics.
   struct Spill {
     std::uint32_t begin = 0, size = 0;  // grains [begin, begin + size)
-    std::vector<double> values[12];     // f, dissipative normal, tangential, n x F_t
-    void clear() {
-      for (auto& v : values) std::fill(v.begin(), v.end(), 0.0);
-    }
+    std::vector<double> values;         // kLoad per grain, as Impl::loads
+    void clear() { std::fill(values.begin(), values.end(), 0.0); }
   };
   struct alignas(64) Sums {  // one cache line each: no false sharing between threads
     double elastic = 0, springs = 0, tangential_damping = 0;
@@ -114,6 +122,9 @@ struct Simulation::Impl {
   std::vector<std::uint32_t> rows;
   std::vector<Spill> spills;
   std::vector<Sums> sums;
+  // Each thread's batch of contacts for the contact law (dem/contact_law.hpp).
+  using Batch = ContactBatch<64>;
+  std::vector<std::unique_ptr<Batch>> batches;
   std::uint64_t partitioned_build = 0;
   void partition(std::size_t n, std::span<const std::uint32_t> offsets,
                  std::span<const std::uint32_t> partners) {
@@ -128,6 +139,7 @@ struct Simulation::Impl {
     }
     spills.resize(threads);
     sums.resize(threads);
+    while (batches.size() < threads) batches.push_back(std::make_unique<Batch>());
     for (unsigned t = 0; t < threads; ++t) {
       std::uint32_t top = 0;  // one past the highest partner of the thread's rows
       for (std::uint32_t k = offsets[rows[t]]; k < offsets[rows[t + 1]]; ++k)
@@ -135,12 +147,10 @@ struct Simulation::Impl {
       Spill& s = spills[t];
       s.begin = rows[t + 1];
       s.size = top > s.begin ? top - s.begin : 0;
-      for (auto& v : s.values) {
-        v.resize(s.size);
-        // Spills of a list with far partners (grains in no spatial order) would keep all that
-        // memory: give back what is much more than needed.
-        if (v.capacity() > 2 * s.size + 1024) v.shrink_to_fit();
-      }
+      s.values.resize(std::size_t{s.size} * kLoad);
+      // Spills of a list with far partners (grains in no spatial order) would keep all that
+      // memory: give back what is much more than needed.
+      if (s.values.capacity() > 2 * s.values.size() + 1024) s.values.shrink_to_fit();
     }
   }
 };
@@ -151,8 +161,7 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
   const std::size_t n = start.size();
   auto resize = [n](auto&... v) { (v.assign(n, 0.0), ...); };
   GrainArrays& g = grains_;
-  resize(g.x, g.y, g.z, g.vx, g.vy, g.vz, g.wx, g.wy, g.wz, g.fx, g.fy, g.fz, g.tx, g.ty, g.tz,
-         g.radius, g.mass, g.inv_mass, g.inv_inertia);
+  resize(g.x, g.y, g.z, g.vx, g.vy, g.vz, g.wx, g.wy, g.wz, g.radius, g.mass, g.inv_mass, g.inv_inertia);
   for (std::size_t i = 0; i < n; ++i) {
     const GrainInit& s = start[i];
     if (!s.position.allFinite() || !s.velocity.allFinite() || !s.spin.allFinite())
@@ -182,8 +191,7 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
 
   impl_ = std::make_unique<Impl>(scene_);
   impl_->wall_springs.assign(n * kWallCount, Vec3::Zero());
-  for (auto* v : {&impl_->dnx, &impl_->dny, &impl_->dnz, &impl_->ftx, &impl_->fty, &impl_->ftz})
-    v->assign(n, 0.0);
+  impl_->loads.assign(n * kLoad, 0.0);
   impl_->monodisperse =
       std::all_of(g.mass.begin(), g.mass.end(), [&](double m) { return m == g.mass.front(); });
   const double m0 = n ? g.mass.front() : 1.0;
@@ -194,7 +202,8 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
   impl_->dt_limit_wall = stability_limit(scene_.grain_wall, m_min);
 
   impl_->neighbors.build(g);
-  impl_->pair_springs.assign(impl_->neighbors.partners().size(), Vec3::Zero());
+  for (auto* v : {&impl_->spring_x, &impl_->spring_y, &impl_->spring_z})
+    v->assign(impl_->neighbors.partners().size(), 0.0);
   compute_forces(/*advance=*/false);
   const EnergyAudit e = energy();
   impl_->initial_mechanical = e.kinetic_translational + e.kinetic_rotational + e.elastic;
@@ -220,11 +229,9 @@ std::size_t Simulation::state_bytes() const {
   auto add = [&bytes](const auto&... v) {
     ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
   };
-  add(g.x, g.y, g.z, g.vx, g.vy, g.vz, g.wx, g.wy, g.wz, g.fx, g.fy, g.fz, g.tx, g.ty, g.tz,
-      g.radius, g.mass, g.inv_mass, g.inv_inertia);
-  add(m.pair_springs, m.wall_springs, m.dnx, m.dny, m.dnz, m.ftx, m.fty, m.ftz);
-  for (const Impl::Spill& s : m.spills)
-    for (const auto& v : s.values) add(v);
+  add(g.x, g.y, g.z, g.vx, g.vy, g.vz, g.wx, g.wy, g.wz, g.radius, g.mass, g.inv_mass, g.inv_inertia);
+  add(m.spring_x, m.spring_y, m.spring_z, m.wall_springs, m.loads);
+  for (const Impl::Spill& s : m.spills) add(s.values);
   return bytes + m.neighbors.bytes();
 }
 
@@ -234,7 +241,8 @@ void Simulation::carry_contact_history() {
   const NeighborList& nl = impl_->neighbors;
   const auto old_off = nl.previous_offsets(), old_part = nl.previous_partners();
   const auto off = nl.offsets(), part = nl.partners();
-  std::vector<Vec3> springs(part.size(), Vec3::Zero());
+  Impl& m = *impl_;
+  std::vector<double> sx(part.size(), 0.0), sy(part.size(), 0.0), sz(part.size(), 0.0);
   const std::size_t n = grains_.size();
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t a = old_off[i], b = off[i];
@@ -244,11 +252,14 @@ void Simulation::carry_contact_history() {
       } else if (part[b] < old_part[a]) {
         ++b;
       } else {
-        springs[b++] = impl_->pair_springs[a++];
+        sx[b] = m.spring_x[a], sy[b] = m.spring_y[a], sz[b] = m.spring_z[a];
+        ++a, ++b;
       }
     }
   }
-  impl_->pair_springs.swap(springs);
+  m.spring_x.swap(sx);
+  m.spring_y.swap(sy);
+  m.spring_z.swap(sz);
 }
 
 template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction>
@@ -266,182 +277,155 @@ void Simulation::compute_forces_impl(bool advance) {
   const bool clip_wall = scene_.grain_wall.clip_attractive_normal;
   if (m.partitioned_build != m.neighbors.builds()) m.partition(n, offsets, partners);
   const unsigned threads = m.threads;
-  Vec3* const pair_springs = m.pair_springs.data();
+  const double* const radius = g.radius.data();
+  double* const loads = m.loads.data();
+  constexpr bool kGrainHistory = kGrainFriction && GrainLaw == TangentialLaw::kHistory;
+  constexpr bool kWallHistory = kWallFriction && WallLaw == TangentialLaw::kHistory;
+
+  // Adds a contact's results to grain i (+) and to grain j (-; only when j is a grain): the
+  // force, the dissipative normal force, the tangential force and the torque -R n x F_t. Grain
+  // i is always the thread's own; j's sums go in place when the thread owns j, else into its
+  // spill (added after the loop, in thread order).
+  auto add_contact = [&]<bool kFriction, std::size_t N>(const ContactBatch<N>& b, std::size_t q,
+                                                        std::uint32_t i, std::uint32_t j,
+                                                        bool j_is_grain, std::uint32_t end,
+                                                        Impl::Spill& spill) {
+    const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q];
+    const double f_n = b.normal[q], d = b.normal_dissipative[q];
+    const double tfx = b.tx[q], tfy = b.ty[q], tfz = b.tz[q];
+    const double fx = f_n * nx + tfx, fy = f_n * ny + tfy, fz = f_n * nz + tfz;
+    const double dnx = d * nx, dny = d * ny, dnz = d * nz;
+    const double ax = ny * tfz - nz * tfy, ay = nz * tfx - nx * tfz, az = nx * tfy - ny * tfx;
+    constexpr int kUsed = kFriction ? kLoad : kFrictionlessLoad;
+    const double ri = radius[i];
+    const double to_i[kLoad] = {fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, -ri * ax, -ri * ay, -ri * az};
+    double* const load_i = loads + std::size_t{i} * kLoad;
+    for (int c = 0; c < kUsed; ++c) load_i[c] += to_i[c];
+    if (!j_is_grain) return;
+    const double rj = radius[j];
+    const double to_j[kLoad] = {-fx, -fy, -fz, -dnx, -dny, -dnz, -tfx, -tfy, -tfz, -rj * ax, -rj * ay, -rj * az};
+    double* const load_j = j < end ? loads + std::size_t{j} * kLoad
+                                   : spill.values.data() + std::size_t{j - spill.begin} * kLoad;
+    for (int c = 0; c < kUsed; ++c) load_j[c] += to_j[c];
+  };
+  auto add_sums = [](Impl::Sums& sums, const auto& b, std::size_t q, double reach,
+                     std::uint32_t i, std::uint32_t j) {
+    ++sums.contacts;
+    sums.elastic += b.elastic[q];
+    sums.springs += b.spring_energy[q];
+    sums.tangential_damping += b.tangential_damping[q];
+    if (b.overlap[q] > sums.deepest * reach) {
+      sums.deepest = b.overlap[q] / reach;
+      sums.deepest_i = i;
+      sums.deepest_j = j;
+    }
+  };
 
   auto body = [&](unsigned t) {
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
+    std::fill(loads + std::size_t{first} * kLoad, loads + std::size_t{end} * kLoad, 0.0);
     for (std::uint32_t i = first; i < end; ++i) {
-      g.fx[i] = g.mass[i] * gravity.x();
-      g.fy[i] = g.mass[i] * gravity.y();
-      g.fz[i] = g.mass[i] * gravity.z();
-      g.tx[i] = g.ty[i] = g.tz[i] = 0;
-      m.dnx[i] = m.dny[i] = m.dnz[i] = 0;
-      m.ftx[i] = m.fty[i] = m.ftz[i] = 0;
+      double* const load = loads + std::size_t{i} * kLoad;
+      load[kFx] = g.mass[i] * gravity.x();
+      load[kFy] = g.mass[i] * gravity.y();
+      load[kFz] = g.mass[i] * gravity.z();
     }
     Impl::Spill& spill = m.spills[t];
     spill.clear();
     Impl::Sums sums;
+    Impl::Batch& b = *m.batches[t];
+    // Local copies: accessed through the closure, the arrays' addresses would be reloaded at
+    // every use (a byte store may alias them) and the loops would not vectorise.
+    double* const spring_x = m.spring_x.data();
+    double* const spring_y = m.spring_y.data();
+    double* const spring_z = m.spring_z.data();
+    const std::uint32_t* const pair_row = m.neighbors.pair_rows().data();
+    const double* const x = g.x.data();
+    const double* const y = g.y.data();
+    const double* const z = g.z.data();
+    const double* const radius = g.radius.data();
+    const double* const vx = g.vx.data();
+    const double* const vy = g.vy.data();
+    const double* const vz = g.vz.data();
+    const double* const wx = g.wx.data();
+    const double* const wy = g.wy.data();
+    const double* const wz = g.wz.data();
+    const std::uint32_t* const partner = partners.data();
+    const double period = length, half_period = half_length;
 
-    // Adds a pair's force, dissipative normal force, tangential force and n x F_t to grain j:
-    // in place when this thread owns j, else into its spill (added after the loop, in order).
-    auto add_to_j = [&](std::uint32_t j, double fx, double fy, double fz, double dnx, double dny,
-                        double dnz, double tfx, double tfy, double tfz, double ax, double ay,
-                        double az) {
-      double *f[12];
-      std::size_t at = j;
-      if (j < end) {
-        f[0] = g.fx.data(), f[1] = g.fy.data(), f[2] = g.fz.data();
-        f[3] = m.dnx.data(), f[4] = m.dny.data(), f[5] = m.dnz.data();
-        f[6] = m.ftx.data(), f[7] = m.fty.data(), f[8] = m.ftz.data();
-        f[9] = g.tx.data(), f[10] = g.ty.data(), f[11] = g.tz.data();
-      } else {
-        at = j - end;
-        for (int c = 0; c < 12; ++c) f[c] = spill.values[c].data();
-      }
-      f[0][at] -= fx, f[1][at] -= fy, f[2][at] -= fz;
-      f[3][at] -= dnx, f[4][at] -= dny, f[5][at] -= dnz;
-      if constexpr (kGrainFriction) {
-        const double r = g.radius[j];
-        f[6][at] -= tfx, f[7][at] -= tfy, f[8][at] -= tfz;
-        f[9][at] -= r * ax, f[10][at] -= r * ay, f[11][at] -= r * az;
-      }
-    };
-
-    for (std::uint32_t i = first; i < end; ++i) {
-      const double xi = g.x[i], yi = g.y[i], zi = g.z[i], ri = g.radius[i];
-      const double vxi = g.vx[i], vyi = g.vy[i], vzi = g.vz[i];
-      const double wxi = g.wx[i], wyi = g.wy[i], wzi = g.wz[i];
-      double fxi = 0, fyi = 0, fzi = 0, dnxi = 0, dnyi = 0, dnzi = 0;
-      double ftxi = 0, ftyi = 0, ftzi = 0, txi = 0, tyi = 0, tzi = 0;
-      // Two passes over each row: the first, branch-free, finds the pairs in contact (about
-      // half of a dense bed's list, in no predictable pattern) and drops the springs of the
-      // others; the second evaluates the contacts only.
-      constexpr std::uint32_t kChunk = 32;
-      std::uint32_t touching[kChunk];
-      for (std::uint32_t k0 = offsets[i]; k0 < offsets[i + 1]; k0 += kChunk) {
-        const std::uint32_t k1 = std::min(k0 + kChunk, offsets[i + 1]);
-        std::uint32_t count = 0;
-        for (std::uint32_t k = k0; k < k1; ++k) {
-          const std::uint32_t j = partners[k];
-          double rx = xi - g.x[j];
-          // |rx| < L: the nearest image is at most one period away (as rx - L round(rx/L)).
-          rx = rx > half_length ? rx - length : (rx < -half_length ? rx + length : rx);
-          const double ry = yi - g.y[j], rz = zi - g.z[j];
-          const double reach = ri + g.radius[j];
-          const bool touch = rx * rx + ry * ry + rz * rz < reach * reach;
-          touching[count] = k;
-          count += touch;
-          if constexpr (kGrainFriction && GrainLaw == TangentialLaw::kHistory) {
-            // An open contact loses its history (and the energy left in its spring, which the
-            // audit counts as lost). A bit mask keeps it branch-free and the zero +0.
-            const std::uint64_t keep = std::uint64_t{0} - static_cast<std::uint64_t>(touch);
-            double* spring = pair_springs[k].data();
-            for (int c = 0; c < 3; ++c)
-              spring[c] = std::bit_cast<double>(std::bit_cast<std::uint64_t>(spring[c]) & keep);
-          }
+    // The thread's pairs in blocks, three loops each: the first (vector lanes) finds the pairs
+    // in contact, about half of a dense bed's list in no predictable pattern, and drops the
+    // springs of the others (an open contact loses its history, and the energy left in its
+    // spring, which the audit counts as lost); the second (vector lanes, gathers) evaluates
+    // the contacts; the third adds them to the grains in pair order.
+    constexpr std::uint32_t kBlock = Impl::Batch::capacity;
+    const std::uint32_t k_end = offsets[end];
+    for (std::uint32_t k0 = offsets[first]; k0 < k_end; k0 += kBlock) {
+      const std::uint32_t size = std::min(kBlock, k_end - k0);
+      alignas(64) std::uint8_t touch[kBlock];
+#pragma omp simd
+      for (std::uint32_t p = 0; p < size; ++p) {
+        const std::uint32_t k = k0 + p, i = pair_row[k], j = partner[k];
+        double rx = x[i] - x[j];
+        // |rx| < L: the nearest image is at most one period away (as rx - L round(rx/L)).
+        rx += rx > half_period ? -period : (rx < -half_period ? period : 0.0);
+        const double ry = y[i] - y[j], rz = z[i] - z[j];
+        const double reach = radius[i] + radius[j];
+        const bool in_contact = rx * rx + ry * ry + rz * rz < reach * reach;
+        touch[p] = in_contact;
+        if constexpr (kGrainHistory) {
+          spring_x[k] = in_contact ? spring_x[k] : 0.0;
+          spring_y[k] = in_contact ? spring_y[k] : 0.0;
+          spring_z[k] = in_contact ? spring_z[k] : 0.0;
         }
+      }
+      alignas(64) std::uint32_t pair[kBlock];
+      std::uint32_t count = 0;
+      for (std::uint32_t p = 0; p < size; ++p) {
+        pair[count] = k0 + p;
+        count += touch[p];
+      }
+#pragma omp simd
       for (std::uint32_t q = 0; q < count; ++q) {
-        const std::uint32_t k = touching[q];
-        const std::uint32_t j = partners[k];
-        double rx = xi - g.x[j];
-        rx = rx > half_length ? rx - length : (rx < -half_length ? rx + length : rx);
-        const double ry = yi - g.y[j], rz = zi - g.z[j];
-        const double reach = ri + g.radius[j];
-        const double dist2 = rx * rx + ry * ry + rz * rz;
-        const double dist = std::sqrt(dist2);
-        const double overlap = reach - dist;
+        const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
+        double rx = x[i] - x[j];
+        rx += rx > half_period ? -period : (rx < -half_period ? period : 0.0);
+        const double ry = y[i] - y[j], rz = z[i] - z[j];
+        const double dist = std::sqrt(rx * rx + ry * ry + rz * rz);
         const double inv_dist = 1 / dist;
         const double nx = rx * inv_dist, ny = ry * inv_dist, nz = rz * inv_dist;
-        if (overlap > sums.deepest * reach) {
-          sums.deepest = overlap / reach;
-          sums.deepest_i = i;
-          sums.deepest_j = j;
-        }
-        const PairCoefficients c =
-            monodisperse ? m.grain_grain
-                         : scene_.grain_grain.resolve(g.mass[i] * g.mass[j] / (g.mass[i] + g.mass[j]));
+        b.nx[q] = nx, b.ny[q] = ny, b.nz[q] = nz;
+        b.overlap[q] = radius[i] + radius[j] - dist;
         // Relative velocity of the contact points, v_i - v_j - (R_i w_i + R_j w_j) x n; without
         // friction spins never change and only the normal part matters, which they do not touch.
-        double vrx = vxi - g.vx[j], vry = vyi - g.vy[j], vrz = vzi - g.vz[j];
+        double vrx = vx[i] - vx[j], vry = vy[i] - vy[j], vrz = vz[i] - vz[j];
         if constexpr (kGrainFriction) {
-          const double rj = g.radius[j];
-          const double sx = ri * wxi + rj * g.wx[j], sy = ri * wyi + rj * g.wy[j],
-                       sz = ri * wzi + rj * g.wz[j];
+          const double ri = radius[i], rj = radius[j];
+          const double sx = ri * wx[i] + rj * wx[j], sy = ri * wy[i] + rj * wy[j],
+                       sz = ri * wz[i] + rj * wz[j];
           vrx -= sy * nz - sz * ny;
           vry -= sz * nx - sx * nz;
           vrz -= sx * ny - sy * nx;
         }
-        const double v_n = vrx * nx + vry * ny + vrz * nz;
-        double f_n = c.k_n * overlap - c.gamma_n * v_n;
-        if (clip_grain && f_n < 0) f_n = 0;
-        const double f_dissipative = f_n - c.k_n * overlap;
-        sums.elastic += 0.5 * c.k_n * overlap * overlap;
-        ++sums.contacts;
-        double tfx = 0, tfy = 0, tfz = 0;
-        if constexpr (kGrainFriction) {
-          const double vtx = vrx - v_n * nx, vty = vry - v_n * ny, vtz = vrz - v_n * nz;
-          if constexpr (GrainLaw == TangentialLaw::kHistory) {
-            Vec3& spring = pair_springs[k];
-            double sx = spring.x(), sy = spring.y(), sz = spring.z();
-            // Keep the spring in the current tangent plane, preserving its length (the contact
-            // frame rotates), then add this step's tangential displacement.
-            // Branch-free: a new contact's zero spring stays zero.
-            const double old2 = sx * sx + sy * sy + sz * sz;
-            const double s_n = sx * nx + sy * ny + sz * nz;
-            sx -= s_n * nx, sy -= s_n * ny, sz -= s_n * nz;
-            const double projected2 = sx * sx + sy * sy + sz * sz;
-            const double rotate =
-                projected2 > 0 ? std::sqrt(old2 / (projected2 > 0 ? projected2 : 1.0)) : 1.0;
-            sx *= rotate, sy *= rotate, sz *= rotate;
-            sx += vtx * dt, sy += vty * dt, sz += vtz * dt;
-            tfx = -c.k_t * sx - c.gamma_t * vtx;
-            tfy = -c.k_t * sy - c.gamma_t * vty;
-            tfz = -c.k_t * sz - c.gamma_t * vtz;
-            const double f_max = c.mu * std::abs(f_n);
-            const double ft2 = tfx * tfx + tfy * tfy + tfz * tfz;
-            // Sliding: cap at Coulomb, reset the spring to -k_t xi - gamma_t v_t = F_t (no spring
-            // to keep when k_t = 0). Both outcomes are computed and one is selected: whether a
-            // contact slides is not predictable, and a mispredicted branch costs more.
-            const bool sliding = ft2 > f_max * f_max;
-            const double cap = f_max / std::sqrt(ft2 > 0 ? ft2 : 1.0);
-            const double scale = sliding ? cap : 1.0;
-            tfx *= scale, tfy *= scale, tfz *= scale;
-            const double reset = c.k_t > 0 ? -1.0 / c.k_t : 0.0;
-            sx = sliding ? (tfx + c.gamma_t * vtx) * reset : sx;
-            sy = sliding ? (tfy + c.gamma_t * vty) * reset : sy;
-            sz = sliding ? (tfz + c.gamma_t * vtz) * reset : sz;
-            sums.tangential_damping +=
-                sliding ? 0.0 : c.gamma_t * (vtx * vtx + vty * vty + vtz * vtz) * dt;
-            const double spring_energy = 0.5 * c.k_t * (sx * sx + sy * sy + sz * sz);
-            sums.springs += spring_energy;
-            sums.elastic += spring_energy;  // elastic energy: normal and tangential springs
-            spring = Vec3(sx, sy, sz);
-          } else {
-            Vec3 unused = Vec3::Zero();
-            const ContactForce f = evaluate_contact<TangentialLaw::kViscous>(
-                c, clip_grain, Vec3(nx, ny, nz), overlap, Vec3(vrx, vry, vrz), unused, dt);
-            sums.tangential_damping += f.dissipated.tangential_damping;
-            tfx = f.tangential.x(), tfy = f.tangential.y(), tfz = f.tangential.z();
-          }
-        }
-        const double fx = f_n * nx + tfx, fy = f_n * ny + tfy, fz = f_n * nz + tfz;
-        const double dnx = f_dissipative * nx, dny = f_dissipative * ny, dnz = f_dissipative * nz;
-        // torque = -R n x F_t on both grains
-        const double ax = ny * tfz - nz * tfy, ay = nz * tfx - nx * tfz, az = nx * tfy - ny * tfx;
-        fxi += fx, fyi += fy, fzi += fz;
-        dnxi += dnx, dnyi += dny, dnzi += dnz;
-        if constexpr (kGrainFriction) {
-          ftxi += tfx, ftyi += tfy, ftzi += tfz;
-          txi -= ri * ax, tyi -= ri * ay, tzi -= ri * az;
-        }
-        add_to_j(j, fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, ax, ay, az);
+        b.vx[q] = vrx, b.vy[q] = vry, b.vz[q] = vrz;
+        if constexpr (kGrainHistory) b.sx[q] = spring_x[k], b.sy[q] = spring_y[k], b.sz[q] = spring_z[k];
       }
+      if (monodisperse) {
+        evaluate_contacts<GrainLaw, kGrainFriction>(m.grain_grain, clip_grain, dt, count, b);
+      } else {
+        for (std::uint32_t q = 0; q < count; ++q) {
+          const std::uint32_t i = pair_row[pair[q]], j = partner[pair[q]];
+          const PairCoefficients c =
+              scene_.grain_grain.resolve(g.mass[i] * g.mass[j] / (g.mass[i] + g.mass[j]));
+          b.k_n[q] = c.k_n, b.gamma_n[q] = c.gamma_n, b.k_t[q] = c.k_t, b.gamma_t[q] = c.gamma_t;
+        }
+        evaluate_contacts<GrainLaw, kGrainFriction, true>(m.grain_grain, clip_grain, dt, count, b);
       }
-      g.fx[i] += fxi, g.fy[i] += fyi, g.fz[i] += fzi;
-      m.dnx[i] += dnxi, m.dny[i] += dnyi, m.dnz[i] += dnzi;
-      if constexpr (kGrainFriction) {
-        m.ftx[i] += ftxi, m.fty[i] += ftyi, m.ftz[i] += ftzi;
-        g.tx[i] += txi, g.ty[i] += tyi, g.tz[i] += tzi;
+      for (std::uint32_t q = 0; q < count; ++q) {
+        const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
+        if constexpr (kGrainHistory) spring_x[k] = b.sx[q], spring_y[k] = b.sy[q], spring_z[k] = b.sz[q];
+        add_sums(sums, b, q, radius[i] + radius[j], i, j);
+        add_contact.template operator()<kGrainFriction>(b, q, i, j, true, end, spill);
       }
     }
     m.sums[t] = sums;
@@ -451,54 +435,57 @@ void Simulation::compute_forces_impl(bool advance) {
   // order base, y = 0, y = W (each grain's forces are summed in that order whatever the threads).
   auto walls = [&](unsigned t) {
     Impl::Sums& sums = m.sums[t];
+    Impl::Batch& b = *m.batches[t];
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
     auto one_wall = [&](Wall w, double nx, double ny, double nz, std::span<const std::uint32_t> near) {
       const auto* lo = std::lower_bound(near.data(), near.data() + near.size(), first);
       const auto* hi = std::lower_bound(lo, near.data() + near.size(), end);
+      std::uint32_t grain[Impl::Batch::capacity];
+      auto flush = [&](std::uint32_t count) {
+        if (monodisperse) {
+          evaluate_contacts<WallLaw, kWallFriction>(m.grain_wall, clip_wall, dt, count, b);
+        } else {
+          for (std::uint32_t q = 0; q < count; ++q) {
+            const PairCoefficients c = scene_.grain_wall.resolve(g.mass[grain[q]]);
+            b.k_n[q] = c.k_n, b.gamma_n[q] = c.gamma_n, b.k_t[q] = c.k_t, b.gamma_t[q] = c.gamma_t;
+          }
+          evaluate_contacts<WallLaw, kWallFriction, true>(m.grain_wall, clip_wall, dt, count, b);
+        }
+        for (std::uint32_t q = 0; q < count; ++q) {
+          const std::uint32_t i = grain[q];
+          if constexpr (kWallHistory) {
+            Vec3& spring = m.wall_springs[i * kWallCount + w];
+            spring = Vec3(b.sx[q], b.sy[q], b.sz[q]);
+          }
+          add_sums(sums, b, q, 2 * radius[i], i, UINT32_MAX - w);
+          add_contact.template operator()<kWallFriction>(b, q, i, 0, false, end, m.spills[t]);
+        }
+      };
+      std::uint32_t count = 0;
       for (const auto* p = lo; p != hi; ++p) {
         const std::uint32_t i = *p;
-        const double radius = g.radius[i];
         const double distance = w == kBase ? g.z[i] : w == kLeft ? g.y[i] : scene_.width - g.y[i];
         Vec3& spring = m.wall_springs[i * kWallCount + w];
-        const double overlap = radius - distance;
+        const double overlap = radius[i] - distance;
         if (overlap <= 0) {
-          if constexpr (kWallFriction && WallLaw == TangentialLaw::kHistory) spring.setZero();
+          if constexpr (kWallHistory) spring.setZero();
           continue;
         }
-        if (overlap > sums.deepest * 2 * radius) {
-          sums.deepest = overlap / (2 * radius);
-          sums.deepest_i = i;
-          sums.deepest_j = UINT32_MAX - w;
-        }
-        const PairCoefficients c = monodisperse ? m.grain_wall : scene_.grain_wall.resolve(g.mass[i]);
-        const Vec3 normal(nx, ny, nz);
-        const Vec3 v_rel =
-            kWallFriction ? contact_velocity(Vec3(g.vx[i], g.vy[i], g.vz[i]),
-                                             Vec3(g.wx[i], g.wy[i], g.wz[i]), radius, Vec3::Zero(),
-                                             Vec3::Zero(), 0.0, normal)
-                          : Vec3(g.vx[i], g.vy[i], g.vz[i]);
-        const ContactForce f = evaluate_contact<WallLaw>(c, clip_wall, normal, overlap, v_rel,
-                                                         spring, dt);
-        ++sums.contacts;
-        sums.elastic += f.elastic_energy;
-        sums.springs += f.spring_energy;
-        sums.tangential_damping += f.dissipated.tangential_damping;
-        g.fx[i] += f.force.x();
-        g.fy[i] += f.force.y();
-        g.fz[i] += f.force.z();
-        m.dnx[i] += f.normal_dissipative * nx;
-        m.dny[i] += f.normal_dissipative * ny;
-        m.dnz[i] += f.normal_dissipative * nz;
+        // Relative velocity of the contact point -R n against the wall at rest: v - (R w) x n.
+        double vx = g.vx[i], vy = g.vy[i], vz = g.vz[i];
         if constexpr (kWallFriction) {
-          const Vec3 torque = contact_torque(radius, normal, f.tangential);
-          g.tx[i] += torque.x();
-          g.ty[i] += torque.y();
-          g.tz[i] += torque.z();
-          m.ftx[i] += f.tangential.x();
-          m.fty[i] += f.tangential.y();
-          m.ftz[i] += f.tangential.z();
+          const double r = radius[i];
+          vx -= r * (g.wy[i] * nz - g.wz[i] * ny);
+          vy -= r * (g.wz[i] * nx - g.wx[i] * nz);
+          vz -= r * (g.wx[i] * ny - g.wy[i] * nx);
         }
+        b.nx[count] = nx, b.ny[count] = ny, b.nz[count] = nz, b.overlap[count] = overlap;
+        b.vx[count] = vx, b.vy[count] = vy, b.vz[count] = vz;
+        if constexpr (kWallHistory) b.sx[count] = spring.x(), b.sy[count] = spring.y(), b.sz[count] = spring.z();
+        grain[count++] = i;
+        if (count == Impl::Batch::capacity) flush(count), count = 0;
       }
+      flush(count);
     };
     if (scene_.base) one_wall(kBase, 0, 0, 1, m.neighbors.near_wall(kBase));
     if (scene_.side_walls) {
@@ -515,12 +502,11 @@ void Simulation::compute_forces_impl(bool advance) {
       const Impl::Spill& s = m.spills[u];
       const std::uint32_t lo = std::max(first, s.begin);
       const std::uint32_t hi = std::min<std::uint32_t>(end, s.begin + s.size);
-      double* f[12] = {g.fx.data(), g.fy.data(), g.fz.data(), m.dnx.data(), m.dny.data(),
-                       m.dnz.data(), m.ftx.data(), m.fty.data(), m.ftz.data(), g.tx.data(),
-                       g.ty.data(), g.tz.data()};
-      const int components = kGrainFriction ? 12 : 6;
-      for (int c = 0; c < components; ++c)
-        for (std::uint32_t i = lo; i < hi; ++i) f[c][i] += s.values[c][i - s.begin];
+      if (lo >= hi) continue;
+      double* const to = loads + std::size_t{lo} * kLoad;
+      const double* const from = s.values.data() + std::size_t{lo - s.begin} * kLoad;
+      const std::size_t count = std::size_t{hi - lo} * kLoad;
+      for (std::size_t c = 0; c < count; ++c) to[c] += from[c];
     }
   };
 
@@ -636,22 +622,24 @@ void Simulation::step(std::uint64_t count) {
   // The rotation flag is loop-invariant: the compiler unswitches the loop on it.
   auto kick_range = [&](Partial& p, std::size_t first, std::size_t end) {
     double normal_work = 0, tangential_work = 0, check = 0;
+    const double* const loads = m.loads.data();
     for (std::size_t i = first; i < end; ++i) {
+      const double* const load = loads + i * kLoad;
       const double vx = g.vx[i], vy = g.vy[i], vz = g.vz[i];
-      g.vx[i] += half * g.fx[i] * g.inv_mass[i];
-      g.vy[i] += half * g.fy[i] * g.inv_mass[i];
-      g.vz[i] += half * g.fz[i] * g.inv_mass[i];
+      g.vx[i] += half * load[kFx] * g.inv_mass[i];
+      g.vy[i] += half * load[kFy] * g.inv_mass[i];
+      g.vz[i] += half * load[kFz] * g.inv_mass[i];
       const double ux = vx + g.vx[i], uy = vy + g.vy[i], uz = vz + g.vz[i];
-      normal_work += m.dnx[i] * ux + m.dny[i] * uy + m.dnz[i] * uz;
+      normal_work += load[kDnx] * ux + load[kDny] * uy + load[kDnz] * uz;
       if (rotation) {
         const double wx = g.wx[i], wy = g.wy[i], wz = g.wz[i];
-        g.wx[i] += half * g.tx[i] * g.inv_inertia[i];
-        g.wy[i] += half * g.ty[i] * g.inv_inertia[i];
-        g.wz[i] += half * g.tz[i] * g.inv_inertia[i];
+        g.wx[i] += half * load[kTx] * g.inv_inertia[i];
+        g.wy[i] += half * load[kTy] * g.inv_inertia[i];
+        g.wz[i] += half * load[kTz] * g.inv_inertia[i];
         // Torques come from the tangential forces only (normal forces pass through the centres).
-        tangential_work += m.ftx[i] * ux + m.fty[i] * uy + m.ftz[i] * uz +
-                           g.tx[i] * (wx + g.wx[i]) + g.ty[i] * (wy + g.wy[i]) +
-                           g.tz[i] * (wz + g.wz[i]);
+        tangential_work += load[kFtx] * ux + load[kFty] * uy + load[kFtz] * uz +
+                           load[kTx] * (wx + g.wx[i]) + load[kTy] * (wy + g.wy[i]) +
+                           load[kTz] * (wz + g.wz[i]);
         check += (g.vx[i] + g.vy[i] + g.vz[i]) + (g.wx[i] + g.wy[i] + g.wz[i]);
       } else {
         check += g.vx[i] + g.vy[i] + g.vz[i];
@@ -1023,10 +1011,14 @@ SimulationState Simulation::checkpoint() const {
   s.wx = g.wx, s.wy = g.wy, s.wz = g.wz;
   s.diameter.resize(n);
   for (std::size_t i = 0; i < n; ++i) s.diameter[i] = 2 * g.radius[i];  // exact: radius = d / 2
-  s.fx = g.fx, s.fy = g.fy, s.fz = g.fz;
-  s.tx = g.tx, s.ty = g.ty, s.tz = g.tz;
-  s.dissipative_normal_x = m.dnx, s.dissipative_normal_y = m.dny, s.dissipative_normal_z = m.dnz;
-  s.tangential_x = m.ftx, s.tangential_y = m.fty, s.tangential_z = m.ftz;
+  std::vector<double>* const slots[kLoad] = {
+      &s.fx, &s.fy, &s.fz, &s.dissipative_normal_x, &s.dissipative_normal_y,
+      &s.dissipative_normal_z, &s.tangential_x, &s.tangential_y, &s.tangential_z,
+      &s.tx, &s.ty, &s.tz};
+  for (int c = 0; c < kLoad; ++c) {
+    slots[c]->resize(n);
+    for (std::size_t i = 0; i < n; ++i) (*slots[c])[i] = m.loads[i * kLoad + c];
+  }
   const auto xb = m.neighbors.x_at_build(), yb = m.neighbors.y_at_build(),
              zb = m.neighbors.z_at_build();
   s.x_at_build.assign(xb.begin(), xb.end());
@@ -1038,7 +1030,7 @@ SimulationState Simulation::checkpoint() const {
   s.neighbor_pairs = partners.size();
   for (std::uint32_t i = 0; i < n; ++i)
     for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
-      const Vec3& xi = m.pair_springs[k];
+      const Vec3 xi(m.spring_x[k], m.spring_y[k], m.spring_z[k]);
       if (is_positive_zero(xi)) continue;
       s.spring_i.push_back(i);
       s.spring_j.push_back(partners[k]);
@@ -1073,10 +1065,12 @@ void Simulation::restore(const SimulationState& s) {
   g.x = s.x, g.y = s.y, g.z = s.z;
   g.vx = s.vx, g.vy = s.vy, g.vz = s.vz;
   g.wx = s.wx, g.wy = s.wy, g.wz = s.wz;
-  g.fx = s.fx, g.fy = s.fy, g.fz = s.fz;
-  g.tx = s.tx, g.ty = s.ty, g.tz = s.tz;
-  m.dnx = s.dissipative_normal_x, m.dny = s.dissipative_normal_y, m.dnz = s.dissipative_normal_z;
-  m.ftx = s.tangential_x, m.fty = s.tangential_y, m.ftz = s.tangential_z;
+  const std::vector<double>* const slots[kLoad] = {
+      &s.fx, &s.fy, &s.fz, &s.dissipative_normal_x, &s.dissipative_normal_y,
+      &s.dissipative_normal_z, &s.tangential_x, &s.tangential_y, &s.tangential_z,
+      &s.tx, &s.ty, &s.tz};
+  for (int c = 0; c < kLoad; ++c)
+    for (std::size_t i = 0; i < n; ++i) m.loads[i * kLoad + c] = (*slots[c])[i];
 
   // The list of the run that saved the state, rebuilt from the positions it was built from.
   GrainArrays at_build = g;
@@ -1092,7 +1086,7 @@ void Simulation::restore(const SimulationState& s) {
                           std::to_string(partners.size()) + " pairs, the saved one had " +
                           std::to_string(s.neighbor_pairs) +
                           " (a checkpoint of another engine version?)");
-  m.pair_springs.assign(partners.size(), Vec3::Zero());
+  for (auto* v : {&m.spring_x, &m.spring_y, &m.spring_z}) v->assign(partners.size(), 0.0);
   for (std::size_t p = 0; p < s.spring_i.size(); ++p) {
     const std::uint32_t i = s.spring_i[p], j = s.spring_j[p];
     const auto row_begin = partners.begin() + (i < n ? offsets[i] : 0);
@@ -1101,8 +1095,8 @@ void Simulation::restore(const SimulationState& s) {
     if (it == row_end || *it != j)
       throw SimulationError("checkpoint: spring of grains " + std::to_string(i) + " and " +
                             std::to_string(j) + ", a pair not in the neighbour list");
-    m.pair_springs[static_cast<std::size_t>(it - partners.begin())] =
-        Vec3(s.spring_x[p], s.spring_y[p], s.spring_z[p]);
+    const auto k = static_cast<std::size_t>(it - partners.begin());
+    m.spring_x[k] = s.spring_x[p], m.spring_y[k] = s.spring_y[p], m.spring_z[k] = s.spring_z[p];
   }
   for (std::size_t k = 0; k < n * kWallCount; ++k)
     m.wall_springs[k] = Vec3(s.wall_spring_x[k], s.wall_spring_y[k], s.wall_spring_z[k]);

@@ -13,6 +13,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <stop_token>
@@ -319,6 +321,28 @@ std::vector<LiveProfiles> live_after(const std::vector<LiveProfiles>& all, doubl
   return out;
 }
 
+// Where the kill test interrupts the reference, chosen from its trajectory (a chaotic flow:
+// any change of rounding in the engine moves t_steady and the end): the first periodic
+// checkpoint (every 4000 steps) after the steady state, a stop 1.45 time units later (between
+// two snapshots), and the snapshots on either side of the checkpoint (every 1.3, 1300 steps).
+struct KillPoints {
+  std::uint64_t checkpoint = 0, stop = 0, snapshot_before = 0, snapshot_after = 0;
+};
+KillPoints kill_points(const FlowRun& ref) {
+  KillPoints k;
+  const auto steady_step = static_cast<std::uint64_t>(std::llround(ref.summary.t_steady * 1e3));
+  k.checkpoint = (steady_step / 4000 + 1) * 4000;
+  k.stop = k.checkpoint + 1450;
+  k.snapshot_before = k.checkpoint / 1300 * 1300;
+  k.snapshot_after = k.snapshot_before + 1300;
+  return k;
+}
+std::string snapshot_name(std::uint64_t step) {
+  char name[64];
+  std::snprintf(name, sizeof name, "snapshots/step_%012llu", static_cast<unsigned long long>(step));
+  return name;
+}
+
 TEST(FlowResume, TheReferenceBecomesSteadyAfterTheBlocksMerge) {
   const FlowRun& ref = reference();
   const FlowSummary& s = ref.summary;
@@ -330,11 +354,10 @@ TEST(FlowResume, TheReferenceBecomesSteadyAfterTheBlocksMerge) {
   test::report("live_profiles", static_cast<double>(ref.live.size()));
   ASSERT_EQ(ref.outcome.end, RunEnd::kSteadyWindowComplete) << ref.outcome.message;
   ASSERT_TRUE(s.steady);
-  // Both interruptions below (t = 13.5, and t = 24 to 25.45) are after the first merge of the
+  // Both interruptions below (t = 13.5, and kill_points) are after the first merge of the
   // blocks (t = 12.8); the first before t_steady, the second after it and before the end.
   EXPECT_GT(s.t_steady, 13.5);
-  EXPECT_LT(s.t_steady, 24.0);
-  EXPECT_GT(ref.end_step, 25450u);
+  EXPECT_GT(ref.end_step, kill_points(ref).stop);
   EXPECT_TRUE(s.fit.ok);
   EXPECT_GT(s.velocity.mean, 1);
   EXPECT_NE(s.regime, observables::Regime::kUnknown);
@@ -381,7 +404,8 @@ TEST(FlowResume, KillAfterSteadyResumesFromThePeriodicCheckpointBitwise) {
   ASSERT_TRUE(ref.summary.steady);
   const Scene scene = flow_scene();
   const fs::path result = temp_path("kill.h5"), checkpoint = temp_path("kill.ckpt.h5");
-  constexpr std::uint64_t kCheckpoint = 24000, kStop = 25450;
+  const KillPoints points = kill_points(ref);
+  const std::uint64_t kCheckpoint = points.checkpoint, kStop = points.stop;
   ASSERT_GT(static_cast<double>(kCheckpoint) * 1e-3, ref.summary.t_steady);
   ASSERT_GT(ref.end_step, kStop);
   {
@@ -399,7 +423,7 @@ TEST(FlowResume, KillAfterSteadyResumesFromThePeriodicCheckpointBitwise) {
     const H5::H5File f(result.string(), H5F_ACC_RDONLY);
     EXPECT_TRUE(f.nameExists("summary"));
     EXPECT_TRUE(f.nameExists("grains/final"));
-    EXPECT_TRUE(f.nameExists("snapshots/step_000000024700"));  // t = 24.7, past the checkpoint
+    EXPECT_TRUE(f.nameExists(snapshot_name(points.snapshot_after)));  // past the checkpoint
   }
   {
     // Reopened for the resume: what came after the checkpoint is gone.
@@ -410,8 +434,8 @@ TEST(FlowResume, KillAfterSteadyResumesFromThePeriodicCheckpointBitwise) {
     EXPECT_FALSE(f.nameExists("profiles"));
     EXPECT_FALSE(f.nameExists("maps"));
     EXPECT_FALSE(f.nameExists("grains/final"));
-    EXPECT_TRUE(f.nameExists("snapshots/step_000000023400"));  // t = 23.4
-    EXPECT_FALSE(f.nameExists("snapshots/step_000000024700"));
+    EXPECT_TRUE(f.nameExists(snapshot_name(points.snapshot_before)));
+    EXPECT_FALSE(f.nameExists(snapshot_name(points.snapshot_after)));
   }
   const FlowRun r = resume(checkpoint, result);
   EXPECT_EQ(r.outcome.end, ref.outcome.end);

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 
 #include "dem/materials.hpp"
 #include "dem/vec.hpp"
@@ -46,77 +47,139 @@ inline Vec3 contact_torque(double radius, const Vec3& n, const Vec3& tangential_
   return -radius * n.cross(tangential_force);
 }
 
-// Evaluates one step of a contact with overlap > 0.
-//   n        unit normal from j (or the wall) to i
-//   overlap  delta, in D
-//   v_rel    relative velocity of the contact points (velocity-Verlet half-step velocity)
-//   spring   tangential spring xi of the history law (in/out; untouched by the viscous law)
-//   dt       time step, used to advance the spring and to integrate the dissipated power
+// A batch of contacts in structure-of-arrays form: the pair and wall loops gather up to
+// kCapacity contacts, evaluate the law over all of them in one loop the compiler vectorises
+// (evaluate_contacts), then add the results to the grains. Arrays are indexed by contact.
+template <std::size_t kCapacity>
+struct ContactBatch {
+  static constexpr std::size_t capacity = kCapacity;
+  // In: unit normal n from j (or the wall) to i; overlap delta > 0, D; relative velocity of
+  // the contact points (velocity-Verlet half-step velocity), sqrt(gD).
+  alignas(64) double nx[kCapacity], ny[kCapacity], nz[kCapacity], overlap[kCapacity];
+  alignas(64) double vx[kCapacity], vy[kCapacity], vz[kCapacity];
+  // In/out: the tangential spring xi of the history law, D (untouched by the viscous law).
+  alignas(64) double sx[kCapacity], sy[kCapacity], sz[kCapacity];
+  // In, only for per-contact coefficients (grains of different masses): see evaluate_contacts.
+  alignas(64) double k_n[kCapacity], gamma_n[kCapacity], k_t[kCapacity], gamma_t[kCapacity];
+  // Out: signed normal force (> 0 repulsive) and its non-conservative part (the normal force
+  // minus k_n delta: damping or clip), mg; the tangential force on i, mg.
+  alignas(64) double normal[kCapacity], normal_dissipative[kCapacity];
+  alignas(64) double tx[kCapacity], ty[kCapacity], tz[kCapacity];
+  // Out: (1/2) k_n delta^2 + (1/2) k_t |xi|^2 after the step and its tangential part, mgD;
+  // estimates of what the contact dissipated in the step (ContactDissipation), mgD.
+  alignas(64) double elastic[kCapacity], spring_energy[kCapacity];
+  alignas(64) double normal_damping[kCapacity], tangential_damping[kCapacity], sliding[kCapacity];
+};
+
+// The law over contacts [0, count) of a batch. kFriction false: no tangential force, and the
+// history law's spring is zeroed (a frictionless contact's force is always capped at zero, and
+// its spring would only hold the reset's meaningless -gamma_t v_t / k_t). kPerContact: k_n,
+// gamma_n, k_t, gamma_t come from the batch's arrays (mu from c), else all from c.
+// Branch-free: whether a contact slides is not predictable, and both outcomes are computed and
+// one selected, which also lets the loop run in vector lanes.
+template <TangentialLaw Law, bool kFriction, bool kPerContact = false, std::size_t N>
+inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, double dt,
+                              std::size_t count, ContactBatch<N>& b) {
+#pragma omp simd
+  for (std::size_t q = 0; q < count; ++q) {
+    const double k_n = kPerContact ? b.k_n[q] : c.k_n;
+    const double gamma_n = kPerContact ? b.gamma_n[q] : c.gamma_n;
+    const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q], overlap = b.overlap[q];
+    const double vx = b.vx[q], vy = b.vy[q], vz = b.vz[q];
+    const double v_n = vx * nx + vy * ny + vz * nz;
+    double f_n = k_n * overlap - gamma_n * v_n;
+    f_n = clip_attractive && f_n < 0 ? 0.0 : f_n;
+    const double dissipative = f_n - k_n * overlap;
+    b.normal[q] = f_n;
+    b.normal_dissipative[q] = dissipative;
+    // Power of the non-elastic part of the normal force: gamma_n v_n^2, or k_n delta v_n once clipped.
+    b.normal_damping[q] = -dissipative * v_n * dt;
+    double elastic = 0.5 * k_n * overlap * overlap;
+    double tx = 0, ty = 0, tz = 0, spring_energy = 0, damping = 0, sliding_loss = 0;
+    if constexpr (kFriction) {
+      const double k_t = kPerContact ? b.k_t[q] : c.k_t;
+      const double gamma_t = kPerContact ? b.gamma_t[q] : c.gamma_t;
+      const double vtx = vx - v_n * nx, vty = vy - v_n * ny, vtz = vz - v_n * nz;
+      const double vt2 = vtx * vtx + vty * vty + vtz * vtz;
+      const double f_max = c.mu * std::abs(f_n);
+      if constexpr (Law == TangentialLaw::kHistory) {
+        // Keep the spring in the current tangent plane, preserving its length (the contact
+        // frame rotates), then add this step's tangential displacement of the contact points.
+        // A new contact's zero spring stays zero.
+        double sx = b.sx[q], sy = b.sy[q], sz = b.sz[q];
+        const double old2 = sx * sx + sy * sy + sz * sz;
+        const double s_n = sx * nx + sy * ny + sz * nz;
+        sx -= s_n * nx, sy -= s_n * ny, sz -= s_n * nz;
+        const double projected2 = sx * sx + sy * sy + sz * sz;
+        const double rotate = projected2 > 0 ? std::sqrt(old2 / (projected2 > 0 ? projected2 : 1.0)) : 1.0;
+        sx = sx * rotate + vtx * dt, sy = sy * rotate + vty * dt, sz = sz * rotate + vtz * dt;
+        tx = -k_t * sx - gamma_t * vtx;
+        ty = -k_t * sy - gamma_t * vty;
+        tz = -k_t * sz - gamma_t * vtz;
+        // Sliding: cap at Coulomb and reset the spring to be consistent with the capped force,
+        // -k_t xi - gamma_t v_t = F_t (as LAMMPS' gran/hooke/history does); no spring to keep
+        // when k_t = 0 (an explicit-form choice). Squares compared: no sqrt for a sticking one.
+        const double ft2 = tx * tx + ty * ty + tz * tz;
+        const bool sliding = ft2 > f_max * f_max;
+        const double scale = sliding ? f_max / std::sqrt(ft2 > 0 ? ft2 : 1.0) : 1.0;
+        tx *= scale, ty *= scale, tz *= scale;
+        const double reset = k_t > 0 ? -1.0 / (k_t > 0 ? k_t : 1.0) : 0.0;
+        sx = sliding ? (tx + gamma_t * vtx) * reset : sx;
+        sy = sliding ? (ty + gamma_t * vty) * reset : sy;
+        sz = sliding ? (tz + gamma_t * vtz) * reset : sz;
+        b.sx[q] = sx, b.sy[q] = sy, b.sz[q] = sz;
+        damping = sliding ? 0.0 : gamma_t * vt2 * dt;
+        sliding_loss = sliding ? -(tx * vtx + ty * vty + tz * vtz) * dt : 0.0;
+        spring_energy = 0.5 * k_t * (sx * sx + sy * sy + sz * sz);
+        elastic += spring_energy;
+      } else {
+        // Viscous: F_t = -min(gamma_t |v_t|, mu |F_n|) v_t / |v_t|.
+        const double vt = std::sqrt(vt2);
+        const double viscous = gamma_t * vt;
+        const bool sliding = viscous > f_max;
+        const double magnitude = sliding ? f_max : viscous;
+        const double factor = vt > 0 ? -magnitude / (vt > 0 ? vt : 1.0) : 0.0;
+        tx = factor * vtx, ty = factor * vty, tz = factor * vtz;
+        const double power = magnitude * vt * dt;
+        damping = sliding ? 0.0 : power;
+        sliding_loss = sliding ? power : 0.0;
+      }
+    } else if constexpr (Law == TangentialLaw::kHistory) {
+      b.sx[q] = 0, b.sy[q] = 0, b.sz[q] = 0;
+    }
+    b.tx[q] = tx, b.ty[q] = ty, b.tz[q] = tz;
+    b.elastic[q] = elastic;
+    b.spring_energy[q] = spring_energy;
+    b.tangential_damping[q] = damping;
+    b.sliding[q] = sliding_loss;
+  }
+}
+
+// One contact, with Vec3s: for tests and for callers outside the pair loop. The same law as
+// evaluate_contacts (it is a batch of one).
 template <TangentialLaw Law>
 inline ContactForce evaluate_contact(const PairCoefficients& c, bool clip_attractive,
                                      const Vec3& n, double overlap, const Vec3& v_rel,
                                      Vec3& spring, double dt) {
+  ContactBatch<1> b;
+  b.nx[0] = n.x(), b.ny[0] = n.y(), b.nz[0] = n.z(), b.overlap[0] = overlap;
+  b.vx[0] = v_rel.x(), b.vy[0] = v_rel.y(), b.vz[0] = v_rel.z();
+  b.sx[0] = spring.x(), b.sy[0] = spring.y(), b.sz[0] = spring.z();
+  if (c.mu > 0)
+    evaluate_contacts<Law, true>(c, clip_attractive, dt, 1, b);
+  else
+    evaluate_contacts<Law, false>(c, clip_attractive, dt, 1, b);
+  if constexpr (Law == TangentialLaw::kHistory) spring = Vec3(b.sx[0], b.sy[0], b.sz[0]);
   ContactForce out;
-  const double v_n = v_rel.dot(n);
-  const Vec3 v_t = v_rel - v_n * n;
-
-  double f_n = c.k_n * overlap - c.gamma_n * v_n;
-  if (clip_attractive && f_n < 0) f_n = 0;
-  out.normal = f_n;
-  out.normal_dissipative = f_n - c.k_n * overlap;
-  // Power of the non-elastic part of the normal force: gamma_n v_n^2, or k_n delta v_n once clipped.
-  out.dissipated.normal_damping = -out.normal_dissipative * v_n * dt;
-  out.elastic_energy = 0.5 * c.k_n * overlap * overlap;
-
-  const double f_max = c.mu * std::abs(f_n);
-  if constexpr (Law == TangentialLaw::kHistory) {
-    if (c.mu == 0) {
-      // No friction: the force is always capped at zero, and a spring would only store the
-      // reset's meaningless -gamma_t v_t / k_t.
-      spring.setZero();
-      out.force = f_n * n;
-      return out;
-    }
-    // Keep the spring in the current tangent plane, preserving its length (the contact frame
-    // rotates), then add this step's tangential displacement of the contact points.
-    const double old_length2 = spring.squaredNorm();
-    spring -= spring.dot(n) * n;
-    const double projected2 = spring.squaredNorm();
-    if (projected2 > 0) spring *= std::sqrt(old_length2 / projected2);
-    spring += v_t * dt;
-
-    Vec3 f_t = -c.k_t * spring - c.gamma_t * v_t;
-    const double f_t_norm = f_t.norm();
-    if (f_t_norm > f_max) {
-      // Sliding: cap at Coulomb and reset the spring to be consistent with the capped force,
-      // -k_t xi - gamma_t v_t = F_t (as LAMMPS' gran/hooke/history does).
-      f_t *= f_max / f_t_norm;
-      if (c.k_t > 0)
-        spring = -(f_t + c.gamma_t * v_t) / c.k_t;
-      else
-        spring.setZero();  // no spring (k_t = 0, an explicit-form choice): nothing to keep
-      out.dissipated.sliding = -f_t.dot(v_t) * dt;
-    } else {
-      out.dissipated.tangential_damping = c.gamma_t * v_t.squaredNorm() * dt;
-    }
-    out.spring_energy = 0.5 * c.k_t * spring.squaredNorm();
-    out.elastic_energy += out.spring_energy;
-    out.tangential = f_t;
-  } else {
-    const double v_t_norm = v_t.norm();
-    Vec3 f_t = Vec3::Zero();
-    if (v_t_norm > 0) {
-      const double magnitude = std::min(c.gamma_t * v_t_norm, f_max);
-      f_t = -(magnitude / v_t_norm) * v_t;
-      const double power = magnitude * v_t_norm * dt;
-      if (c.gamma_t * v_t_norm <= f_max)
-        out.dissipated.tangential_damping = power;
-      else
-        out.dissipated.sliding = power;
-    }
-    out.tangential = f_t;
-  }
-  out.force = f_n * n + out.tangential;
+  out.normal = b.normal[0];
+  out.normal_dissipative = b.normal_dissipative[0];
+  out.tangential = Vec3(b.tx[0], b.ty[0], b.tz[0]);
+  out.force = out.normal * n + out.tangential;
+  out.elastic_energy = b.elastic[0];
+  out.spring_energy = b.spring_energy[0];
+  out.dissipated.normal_damping = b.normal_damping[0];
+  out.dissipated.tangential_damping = b.tangential_damping[0];
+  out.dissipated.sliding = b.sliding[0];
   return out;
 }
 

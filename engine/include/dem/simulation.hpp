@@ -27,8 +27,6 @@ struct GrainArrays {
   std::vector<double> x, y, z;
   std::vector<double> vx, vy, vz;
   std::vector<double> wx, wy, wz;  // spin, sqrt(g/D)
-  std::vector<double> fx, fy, fz;  // force, mg
-  std::vector<double> tx, ty, tz;  // torque, mgD
   std::vector<double> radius, mass, inv_mass, inv_inertia;
   std::size_t size() const { return x.size(); }
 };
