@@ -6,19 +6,6 @@
 
 namespace dem {
 
-bool NeighborList::needs_rebuild(const GrainArrays& g) const {
-  if (builds_ == 0 || x_at_build_.size() != g.size()) return true;
-  const double limit2 = 0.25 * skin_ * skin_;
-  const std::size_t n = g.size();
-  for (std::size_t i = 0; i < n; ++i) {
-    double dx = g.x[i] - x_at_build_[i];
-    dx -= length_ * std::round(dx / length_);
-    const double dy = g.y[i] - y_at_build_[i], dz = g.z[i] - z_at_build_[i];
-    if (dx * dx + dy * dy + dz * dz > limit2) return true;
-  }
-  return false;
-}
-
 void NeighborList::build(const GrainArrays& g) {
   const std::size_t n = g.size();
   ++builds_;

@@ -16,10 +16,6 @@ class NeighborList {
  public:
   NeighborList(double length, double width, double skin) : length_(length), width_(width), skin_(skin) {}
 
-  // True once some grain has moved more than half the skin since the last build: only then can
-  // a pair outside the list have come into contact.
-  bool needs_rebuild(const GrainArrays& g) const;
-
   // Lists the pairs i < j with |r_ij| < R_i + R_j + skin. The previous list stays readable
   // through previous_*() until the next build, so contact history can be carried over.
   // The list (its pairs and their order) must stay a function of the positions and radii it is
@@ -27,7 +23,8 @@ class NeighborList {
   // relies on getting the same list as the run that saved it (checkpoint.hpp).
   void build(const GrainArrays& g);
 
-  // Positions at the last build, which needs_rebuild() measures displacements from.
+  // Positions at the last build: once some grain has moved more than half the skin from its
+  // own, a pair outside the list may touch (the simulation measures that in its drift).
   std::span<const double> x_at_build() const { return x_at_build_; }
   std::span<const double> y_at_build() const { return y_at_build_; }
   std::span<const double> z_at_build() const { return z_at_build_; }

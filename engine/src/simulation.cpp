@@ -578,30 +578,58 @@ void Simulation::compute_forces(bool advance) {
   }
 }
 
+namespace {
+// A sum in eight lanes, each adding the values at the same index mod 8 in index order, then
+// the lanes in order: vectorised or not, the result is the same, and it depends only on the
+// values and their order.
+struct LaneSums {
+  double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  std::size_t next = 0;  // lane of the next value
+  void add(const double* values, std::size_t count) {
+    for (std::size_t k = 0; k < count; ++k) {
+      lane[next] += values[k];
+      next = (next + 1) & 7;
+    }
+  }
+  double total() const {
+    double sum = 0;
+    for (double v : lane) sum += v;
+    return sum;
+  }
+};
+}  // namespace
+
 void Simulation::step(std::uint64_t count) {
   GrainArrays& g = grains_;
   Impl& m = *impl_;
   const std::size_t n = g.size();
   const double dt = scene_.dt, half = 0.5 * dt;
-  const double length = scene_.length, width = scene_.width;
+  const double length = scene_.length, half_length = 0.5 * scene_.length, width = scene_.width;
+  const bool base = scene_.base, side_walls = scene_.side_walls;
   const Vec3 gravity = scene_.gravity_vector();
-  // A half kick with the forces of the last evaluation. The work a force does on the grains in
-  // it, F . (v_before + v_after) / 2 * dt / 2, is exactly the kinetic energy it changes. The
+  // Half kicks with the forces of the last evaluation. The work a force does on the grains in
+  // one, F . (v_before + v_after) / 2 * dt / 2, is exactly the kinetic energy it changes. The
   // audit takes the losses from these works: the normal damping is the work of the dissipative
   // part of the normal forces; the tangential losses are the work of the whole tangential
   // forces minus what the springs keep (so the tangential spring's own integration error goes
   // with them). What is left in the residual is velocity-Verlet's error on the normal springs,
   // which is bounded and O(dt^2).
-  // Returns a sum of the new velocities and spins: non-finite if any of them is.
-  // Each thread takes a fixed range of grains and its partial sums are added in thread order,
-  // so that the audit is the same run to run for a given thread count.
+  // One pass over the grains per step: the closing half kick of a step, the opening half kick
+  // of the next (the same forces) and its drift, which also measures how far grains have moved
+  // since the neighbour list was built. The sums the audit keeps (works, momentum) are added in
+  // an order fixed by the grains' indices alone (LaneSums), not by the compiler's vector width
+  // nor by how steps are grouped into calls, and each thread takes a fixed range of grains
+  // whose partial sums are added in thread order: the audit and the trajectory are the same
+  // run to run, and across a resume, for a given thread count.
   const unsigned threads = m.threads;
   // Spins change only through tangential forces: a frictionless scene never touches them.
   const bool rotation = scene_.grain_grain.has_friction() || scene_.grain_wall.has_friction();
   struct alignas(64) Partial {
-    double normal_work = 0, tangential_work = 0, check = 0;
-    Vec3 momentum = Vec3::Zero();
-    bool escaped = false;
+    double normal_work[2] = {0, 0}, tangential_work[2] = {0, 0};  // of each half kick
+    double check = 0;  // sum of the velocities and spins after the first half kick of the pass
+    double momentum_x = 0, momentum_y = 0, momentum_z = 0;  // after the drift, m sqrt(gD)
+    double displacement2 = 0;  // largest squared distance from the positions at the last build
+    int escaped = 0;
   };
   std::vector<Partial> partial(threads);
   auto for_threads = [&](auto&& range_body) {
@@ -619,66 +647,118 @@ void Simulation::step(std::uint64_t count) {
       run(0);
     }
   };
-  // The rotation flag is loop-invariant: the compiler unswitches the loop on it.
-  auto kick_range = [&](Partial& p, std::size_t first, std::size_t end) {
-    double normal_work = 0, tangential_work = 0, check = 0;
+  // kKicks half kicks (1 or 2) then, if kDrift, a drift.
+  auto advance = [&]<bool kRotation, int kKicks, bool kDrift>(Partial& p, std::size_t first,
+                                                               std::size_t end) {
+    double* const x = g.x.data();
+    double* const y = g.y.data();
+    double* const z = g.z.data();
+    double* const vx = g.vx.data();
+    double* const vy = g.vy.data();
+    double* const vz = g.vz.data();
+    double* const wx = g.wx.data();
+    double* const wy = g.wy.data();
+    double* const wz = g.wz.data();
+    const double* const mass = g.mass.data();
+    const double* const inv_mass = g.inv_mass.data();
+    const double* const inv_inertia = g.inv_inertia.data();
     const double* const loads = m.loads.data();
-    for (std::size_t i = first; i < end; ++i) {
-      const double* const load = loads + i * kLoad;
-      const double vx = g.vx[i], vy = g.vy[i], vz = g.vz[i];
-      g.vx[i] += half * load[kFx] * g.inv_mass[i];
-      g.vy[i] += half * load[kFy] * g.inv_mass[i];
-      g.vz[i] += half * load[kFz] * g.inv_mass[i];
-      const double ux = vx + g.vx[i], uy = vy + g.vy[i], uz = vz + g.vz[i];
-      normal_work += load[kDnx] * ux + load[kDny] * uy + load[kDnz] * uz;
-      if (rotation) {
-        const double wx = g.wx[i], wy = g.wy[i], wz = g.wz[i];
-        g.wx[i] += half * load[kTx] * g.inv_inertia[i];
-        g.wy[i] += half * load[kTy] * g.inv_inertia[i];
-        g.wz[i] += half * load[kTz] * g.inv_inertia[i];
-        // Torques come from the tangential forces only (normal forces pass through the centres).
-        tangential_work += load[kFtx] * ux + load[kFty] * uy + load[kFtz] * uz +
-                           load[kTx] * (wx + g.wx[i]) + load[kTy] * (wy + g.wy[i]) +
-                           load[kTz] * (wz + g.wz[i]);
-        check += (g.vx[i] + g.vy[i] + g.vz[i]) + (g.wx[i] + g.wy[i] + g.wz[i]);
-      } else {
-        check += g.vx[i] + g.vy[i] + g.vz[i];
+    const double* const x_built = m.neighbors.x_at_build().data();
+    const double* const y_built = m.neighbors.y_at_build().data();
+    const double* const z_built = m.neighbors.z_at_build().data();
+    const double h = half, step_dt = dt, period = length, half_period = half_length, gap = width;
+    const bool has_base = base, has_sides = side_walls;
+    LaneSums normal_work[2], tangential_work[2], px, py, pz;
+    double check = 0, d2max = 0;
+    int escaped = 0;
+    constexpr std::size_t kBlock = 64;
+    for (std::size_t b0 = first; b0 < end; b0 += kBlock) {
+      const std::size_t size = std::min(kBlock, end - b0);
+      // Per grain of the block: the works of each half kick, the momentum after the drift.
+      alignas(64) double wn[2][kBlock], wt[2][kBlock], mx[kBlock], my[kBlock], mz[kBlock];
+#pragma omp simd reduction(+ : check) reduction(max : d2max) reduction(| : escaped)
+      for (std::size_t q = 0; q < size; ++q) {
+        const std::size_t i = b0 + q;
+        const double* const load = loads + i * kLoad;
+        const double ax = h * load[kFx] * inv_mass[i], ay = h * load[kFy] * inv_mass[i],
+                     az = h * load[kFz] * inv_mass[i];
+        double ux = vx[i], uy = vy[i], uz = vz[i];
+        double sx = 0, sy = 0, sz = 0, bx = 0, by = 0, bz = 0;
+        if constexpr (kRotation) {
+          sx = wx[i], sy = wy[i], sz = wz[i];
+          bx = h * load[kTx] * inv_inertia[i], by = h * load[kTy] * inv_inertia[i],
+          bz = h * load[kTz] * inv_inertia[i];
+        }
+        for (int kick = 0; kick < kKicks; ++kick) {
+          const double nx = ux + ax, ny = uy + ay, nz = uz + az;
+          const double sumx = ux + nx, sumy = uy + ny, sumz = uz + nz;
+          wn[kick][q] = load[kDnx] * sumx + load[kDny] * sumy + load[kDnz] * sumz;
+          if constexpr (kRotation) {
+            const double mx_ = sx + bx, my_ = sy + by, mz_ = sz + bz;
+            // Torques come from the tangential forces only (normal forces pass through the
+            // centres).
+            wt[kick][q] = load[kFtx] * sumx + load[kFty] * sumy + load[kFtz] * sumz +
+                          load[kTx] * (sx + mx_) + load[kTy] * (sy + my_) + load[kTz] * (sz + mz_);
+            sx = mx_, sy = my_, sz = mz_;
+            if (kick == 0) check += (sx + sy + sz);
+          }
+          ux = nx, uy = ny, uz = nz;
+          if (kick == 0) check += (ux + uy + uz);
+        }
+        vx[i] = ux, vy[i] = uy, vz[i] = uz;
+        if constexpr (kRotation) wx[i] = sx, wy[i] = sy, wz[i] = sz;
+        if constexpr (kDrift) {
+          double xn = x[i] + step_dt * ux;
+          const double yn = y[i] + step_dt * uy, zn = z[i] + step_dt * uz;
+          xn = xn >= period ? xn - period : (xn < 0 ? xn + period : xn);
+          x[i] = xn, y[i] = yn, z[i] = zn;
+          mx[q] = mass[i] * ux, my[q] = mass[i] * uy, mz[q] = mass[i] * uz;
+          // Written so that NaN fails too.
+          const bool inside = xn >= 0 && xn < period && (!has_sides || (yn >= 0 && yn <= gap)) &&
+                              (!has_base || zn >= 0) && std::isfinite(yn + zn);
+          escaped |= inside ? 0 : 1;
+          double dx = xn - x_built[i];
+          dx += dx > half_period ? -period : (dx < -half_period ? period : 0.0);
+          const double dy = yn - y_built[i], dz = zn - z_built[i];
+          d2max = std::max(d2max, dx * dx + dy * dy + dz * dz);
+        }
       }
+      for (int kick = 0; kick < kKicks; ++kick) {
+        normal_work[kick].add(wn[kick], size);
+        if constexpr (kRotation) tangential_work[kick].add(wt[kick], size);
+      }
+      if constexpr (kDrift) px.add(mx, size), py.add(my, size), pz.add(mz, size);
     }
-    p.normal_work = normal_work;
-    p.tangential_work = tangential_work;
-    p.check = check;
+    p = Partial{{normal_work[0].total(), normal_work[1].total()},
+                {tangential_work[0].total(), tangential_work[1].total()},
+                check, px.total(), py.total(), pz.total(), d2max, escaped};
   };
-  auto kick = [&] {
-    for_threads(kick_range);
-    double normal_work = 0, tangential_work = 0, check = 0;
+  auto pass = [&]<int kKicks, bool kDrift>() {
+    if (rotation)
+      for_threads([&](Partial& p, std::size_t a, std::size_t b) {
+        advance.template operator()<true, kKicks, kDrift>(p, a, b);
+      });
+    else
+      for_threads([&](Partial& p, std::size_t a, std::size_t b) {
+        advance.template operator()<false, kKicks, kDrift>(p, a, b);
+      });
+    Partial total;
     for (const Partial& p : partial) {
-      normal_work += p.normal_work;
-      tangential_work += p.tangential_work;
-      check += p.check;
+      for (int kick = 0; kick < 2; ++kick) {
+        total.normal_work[kick] += p.normal_work[kick];
+        total.tangential_work[kick] += p.tangential_work[kick];
+      }
+      total.check += p.check;
+      total.momentum_x += p.momentum_x, total.momentum_y += p.momentum_y;
+      total.momentum_z += p.momentum_z;
+      total.displacement2 = std::max(total.displacement2, p.displacement2);
+      total.escaped |= p.escaped;
     }
-    m.dissipated.normal_damping -= 0.25 * dt * normal_work;
-    m.add_tangential_loss(-0.25 * dt * tangential_work);
-    return check;
-  };
-  auto drift_range = [&](Partial& p, std::size_t first, std::size_t end) {
-    Vec3 momentum = Vec3::Zero();
-    bool escaped = false;
-    for (std::size_t i = first; i < end; ++i) {
-      g.x[i] += dt * g.vx[i];
-      g.y[i] += dt * g.vy[i];
-      g.z[i] += dt * g.vz[i];
-      momentum += g.mass[i] * Vec3(g.vx[i], g.vy[i], g.vz[i]);
-      if (g.x[i] >= length) g.x[i] -= length;
-      else if (g.x[i] < 0) g.x[i] += length;
-      // Written so that NaN fails too.
-      const bool inside = g.x[i] >= 0 && g.x[i] < length &&
-                          (!scene_.side_walls || (g.y[i] >= 0 && g.y[i] <= width)) &&
-                          (!scene_.base || g.z[i] >= 0) && std::isfinite(g.y[i] + g.z[i]);
-      escaped |= !inside;
+    for (int kick = 0; kick < kKicks; ++kick) {
+      m.dissipated.normal_damping -= 0.25 * dt * total.normal_work[kick];
+      m.add_tangential_loss(-0.25 * dt * total.tangential_work[kick]);
     }
-    p.momentum = momentum;
-    p.escaped = escaped;
+    return total;
   };
 
   // Called only when dt is beyond a stability limit and some contact is open: stops the run at
@@ -719,21 +799,17 @@ void Simulation::step(std::uint64_t count) {
     }
   };
 
+  if (count == 0) return;
+  // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
+  Partial moved = pass.template operator()<1, true>();
+  const double rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
   for (std::uint64_t s = 0; s < count; ++s) {
-    // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
-    kick();
-    for_threads(drift_range);
-    Vec3 momentum = Vec3::Zero();
-    bool escaped = false;
-    for (const Partial& p : partial) {
-      momentum += p.momentum;
-      escaped |= p.escaped;
-    }
-    m.gravity_work += dt * gravity.dot(momentum);
+    m.gravity_work += dt * gravity.dot(Vec3(moved.momentum_x, moved.momentum_y, moved.momentum_z));
     ++step_;
-    if (escaped) report_escape();
+    if (moved.escaped) report_escape();
 
-    if (m.neighbors.needs_rebuild(g)) {
+    // Once some grain has moved more than half the skin, a pair outside the list may touch.
+    if (moved.displacement2 > rebuild_distance2 || m.neighbors.builds() == 0) {
       m.neighbors.build(g);
       carry_contact_history();
       m.neighbors.release_previous();
@@ -742,8 +818,10 @@ void Simulation::step(std::uint64_t count) {
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
     if (m.contacts > 0 && (dt > m.dt_limit_grain || dt > m.dt_limit_wall)) check_stability_limit();
 
-    // Non-finite forces show up here, in the step that produced them.
-    if (!std::isfinite(kick())) report_escape();
+    // The closing half kick (and the next step's opening one and drift). Non-finite forces
+    // show up in its velocities, in the step that produced them.
+    moved = s + 1 < count ? pass.template operator()<2, true>() : pass.template operator()<1, false>();
+    if (!std::isfinite(moved.check)) report_escape();
   }
 }
 
