@@ -67,6 +67,11 @@ struct Simulation::Impl {
   NeighborList neighbors;
   // Tangential springs of grain/grain contacts, aligned with neighbors.partners(), D.
   std::vector<double> spring_x, spring_y, spring_z;
+  // Per pair: 1 if its spring may be non-zero (the pair was in contact at the last evaluation,
+  // or the list was just built). The force loop zeroes the spring of a pair found open only
+  // then, instead of rewriting every open pair's spring at every step.
+  std::vector<std::uint8_t> spring_held;
+  void hold_all_springs() { spring_held.assign(spring_x.size(), 1); }
   // Tangential springs of grain/wall contacts, kWallCount per grain.
   std::vector<Vec3> wall_springs;
 
@@ -204,6 +209,7 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
   impl_->neighbors.build(g);
   for (auto* v : {&impl_->spring_x, &impl_->spring_y, &impl_->spring_z})
     v->assign(impl_->neighbors.partners().size(), 0.0);
+  impl_->hold_all_springs();
   compute_forces(/*advance=*/false);
   const EnergyAudit e = energy();
   impl_->initial_mechanical = e.kinetic_translational + e.kinetic_rotational + e.elastic;
@@ -230,7 +236,7 @@ std::size_t Simulation::state_bytes() const {
     ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
   };
   add(g.x, g.y, g.z, g.vx, g.vy, g.vz, g.wx, g.wy, g.wz, g.radius, g.mass, g.inv_mass, g.inv_inertia);
-  add(m.spring_x, m.spring_y, m.spring_z, m.wall_springs, m.loads);
+  add(m.spring_x, m.spring_y, m.spring_z, m.spring_held, m.wall_springs, m.loads);
   for (const Impl::Spill& s : m.spills) add(s.values);
   return bytes + m.neighbors.bytes();
 }
@@ -260,6 +266,7 @@ void Simulation::carry_contact_history() {
   m.spring_x.swap(sx);
   m.spring_y.swap(sy);
   m.spring_z.swap(sz);
+  m.hold_all_springs();
 }
 
 template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction>
@@ -339,6 +346,7 @@ void Simulation::compute_forces_impl(bool advance) {
     double* const spring_x = m.spring_x.data();
     double* const spring_y = m.spring_y.data();
     double* const spring_z = m.spring_z.data();
+    std::uint8_t* const spring_held = m.spring_held.data();
     const std::uint32_t* const pair_row = m.neighbors.pair_rows().data();
     const double* const x = g.x.data();
     const double* const y = g.y.data();
@@ -354,15 +362,16 @@ void Simulation::compute_forces_impl(bool advance) {
     const double period = length, half_period = half_length;
 
     // The thread's pairs in blocks, three loops each: the first (vector lanes) finds the pairs
-    // in contact, about half of a dense bed's list in no predictable pattern, and drops the
-    // springs of the others (an open contact loses its history, and the energy left in its
-    // spring, which the audit counts as lost); the second (vector lanes, gathers) evaluates
-    // the contacts; the third adds them to the grains in pair order.
+    // in contact, about half of a dense bed's list in no predictable pattern, and which
+    // contacts have opened since the last evaluation: their springs are dropped (an open
+    // contact loses its history, and the energy left in its spring, which the audit counts as
+    // lost); the second (vector lanes, gathers) evaluates the contacts; the third adds them to
+    // the grains in pair order.
     constexpr std::uint32_t kBlock = Impl::Batch::capacity;
     const std::uint32_t k_end = offsets[end];
     for (std::uint32_t k0 = offsets[first]; k0 < k_end; k0 += kBlock) {
       const std::uint32_t size = std::min(kBlock, k_end - k0);
-      alignas(64) std::uint8_t touch[kBlock];
+      alignas(64) std::uint8_t touch[kBlock], opened[kBlock];
 #pragma omp simd
       for (std::uint32_t p = 0; p < size; ++p) {
         const std::uint32_t k = k0 + p, i = pair_row[k], j = partner[k];
@@ -374,9 +383,8 @@ void Simulation::compute_forces_impl(bool advance) {
         const bool in_contact = rx * rx + ry * ry + rz * rz < reach * reach;
         touch[p] = in_contact;
         if constexpr (kGrainHistory) {
-          spring_x[k] = in_contact ? spring_x[k] : 0.0;
-          spring_y[k] = in_contact ? spring_y[k] : 0.0;
-          spring_z[k] = in_contact ? spring_z[k] : 0.0;
+          opened[p] = spring_held[k] & !in_contact;
+          spring_held[k] = in_contact;
         }
       }
       alignas(64) std::uint32_t pair[kBlock];
@@ -384,6 +392,8 @@ void Simulation::compute_forces_impl(bool advance) {
       for (std::uint32_t p = 0; p < size; ++p) {
         pair[count] = k0 + p;
         count += touch[p];
+        if constexpr (kGrainHistory)
+          if (opened[p]) spring_x[k0 + p] = spring_y[k0 + p] = spring_z[k0 + p] = 0.0;
       }
 #pragma omp simd
       for (std::uint32_t q = 0; q < count; ++q) {
@@ -1176,6 +1186,7 @@ void Simulation::restore(const SimulationState& s) {
     const auto k = static_cast<std::size_t>(it - partners.begin());
     m.spring_x[k] = s.spring_x[p], m.spring_y[k] = s.spring_y[p], m.spring_z[k] = s.spring_z[p];
   }
+  m.hold_all_springs();
   for (std::size_t k = 0; k < n * kWallCount; ++k)
     m.wall_springs[k] = Vec3(s.wall_spring_x[k], s.wall_spring_y[k], s.wall_spring_z[k]);
 
