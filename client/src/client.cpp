@@ -168,6 +168,13 @@ void print_job(const Session& s, const dem::v1::Job& job) {
               dem::v1::JobState_Name(job.state()).c_str(),
               static_cast<unsigned long long>(job.grain_count()));
   if (job.case_().has_name()) std::printf("  case: %s\n", job.case_().name().c_str());
+  if (!job.executor().empty()) {
+    // "slurm job 42: PENDING (Resources)": where it runs, and the executor's own state.
+    std::printf("  executor: %s", job.executor().c_str());
+    if (!job.executor_id().empty()) std::printf(" job %s", job.executor_id().c_str());
+    if (!job.executor_state().empty()) std::printf(": %s", job.executor_state().c_str());
+    std::printf("\n");
+  }
   if (job.has_progress()) {
     const auto& p = job.progress();
     std::printf("  time: %.4g / %.4g\n  mean velocity: (%.5g, %.5g, %.5g)\n  kinetic energy: %.5g\n",

@@ -49,14 +49,18 @@ void ProgressDisplay::event(const dem::v1::JobEvent& event) {
     profiles(event.profiles());
     return;
   }
-  if (!event.has_job() || event.job().state() == last_state_) return;
+  if (!event.has_job()) return;
+  const dem::v1::Job& job = event.job();
+  if (job.state() == last_state_ && job.executor_state() == last_executor_state_) return;
   if (event.sequence() == 0 && replaying_) return;
   finish();
-  const dem::v1::Job& job = event.job();
   last_state_ = job.state();
+  last_executor_state_ = job.executor_state();
   std::fprintf(out_, "%s %s", job.name().c_str(), dem::v1::JobState_Name(job.state()).c_str());
   if (job.state() == dem::v1::QUEUED || job.state() == dem::v1::RUNNING)
     std::fprintf(out_, " (%llu grains)", static_cast<unsigned long long>(job.grain_count()));
+  if (!job.executor_state().empty())
+    std::fprintf(out_, ", %s: %s", job.executor().c_str(), job.executor_state().c_str());
   if (!job.error().empty()) std::fprintf(out_, ": %s", job.error().c_str());
   std::fprintf(out_, "\n");
   std::fflush(out_);

@@ -32,6 +32,7 @@ class ProgressDisplay {
   std::FILE* out_;
   bool line_open_ = false;
   dem::v1::JobState last_state_ = dem::v1::JOB_STATE_UNSPECIFIED;
+  std::string last_executor_state_;  // a line is printed when it or the state changes
 };
 
 std::string to_json(const google::protobuf::Message& message);

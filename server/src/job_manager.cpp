@@ -63,6 +63,9 @@ struct JobManager::Record {
   std::filesystem::path checkpoint;
   std::vector<JobEvent> events;  // event k has sequence sequence_base_ + k + 1
   std::atomic<bool> cancel_requested = false;  // JobSpec::user_cancel points here
+  // run() has taken the job from the executor's queue and handed it to the backend. It may
+  // still be QUEUED (waiting in Slurm's queue), but it is no longer in demd's.
+  bool handed_over = false;
 };
 
 // Feeds the live stream: every sample becomes an event and the job's progress.
@@ -180,7 +183,10 @@ Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id) {
     }
     if (options_.max_queued > 0) {
       std::size_t queued = 0;
-      for (const auto& [name, r] : jobs_) queued += r->job.state() == dem::v1::QUEUED;
+      // Jobs waiting for one of demd's slots; those waiting in Slurm's queue are not ours to
+      // bound (the cluster's limits do).
+      for (const auto& [name, r] : jobs_)
+        queued += r->job.state() == dem::v1::QUEUED && !r->handed_over;
       if (queued >= options_.max_queued)
         throw ServiceError(ServiceError::Code::kResourceExhausted,
                            "the queue is full (" + std::to_string(options_.max_queued) +
@@ -216,7 +222,8 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
   {
     std::lock_guard lock(mutex_);
     if (record->job.state() != dem::v1::QUEUED) return;
-    change_state(*record, dem::v1::RUNNING);
+    // RUNNING once the backend says the run started (on_executor_state below).
+    record->handed_over = true;
   }
   JobSpec spec;
   {
@@ -244,6 +251,23 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
     std::lock_guard lock(mutex_);
     publish(*record, std::move(event));
   };
+  spec.on_executor_state = [this, &record](const ExecutorState& s) {
+    std::lock_guard lock(mutex_);
+    if (terminal(record->job.state())) return;
+    // A job never goes back to QUEUED: one requeued by Slurm after it ran stays RUNNING, and
+    // its executor_state says it is pending again.
+    const bool starts = s.started && record->job.state() == dem::v1::QUEUED;
+    if (!starts && s.text == record->job.executor_state()) return;
+    record->job.set_executor_state(s.text);
+    if (starts) {
+      change_state(*record, dem::v1::RUNNING);  // stores and publishes the job
+      return;
+    }
+    store_->update(record->job);
+    JobEvent event;
+    *event.mutable_job() = record->job;
+    publish(*record, std::move(event));
+  };
   const auto record_executor_id = [this, &record](const std::string& id) {
     std::lock_guard lock(mutex_);
     record->job.set_executor_id(id);
@@ -261,8 +285,9 @@ void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {
   const std::string& error = outcome.error;
   std::lock_guard lock(mutex_);
   if (end_state == dem::v1::CANCELLED && stopping_ && !record->cancel_requested) {
-    // Stopped by a server shutdown, not by its user: it stays RUNNING in the store and the
-    // next server on this folder runs it again.
+    // Stopped by a server shutdown, not by its user: it stays RUNNING (or QUEUED, if its
+    // backend had not started it) in the store and the next server on this folder runs it
+    // again.
     store_->update(record->job);
     spdlog::info("{}: interrupted by the shutdown at t = {}", record->job.name(),
                  record->job.progress().time());
@@ -310,11 +335,12 @@ Job JobManager::cancel(std::string_view name) {
   r.cancel_requested = true;
   const std::string id = job_id(r.job.name());
   lock.unlock();
-  // A queued job is dropped by the executor and never runs, so it is marked here; a running
-  // one stops at its next check and run() records CANCELLED with what it computed so far.
+  // A job still in demd's queue is dropped by the executor and never runs, so it is marked
+  // here; one handed to its backend (running, or queued in Slurm) stops at its next check and
+  // run() records CANCELLED with what it computed so far.
   executor_->cancel(id);
   lock.lock();
-  if (before == dem::v1::QUEUED && r.job.state() == dem::v1::QUEUED)
+  if (before == dem::v1::QUEUED && r.job.state() == dem::v1::QUEUED && !r.handed_over)
     change_state(r, dem::v1::CANCELLED);
   return r.job;
 }

@@ -62,7 +62,12 @@ JobStore::JobStore(const std::filesystem::path& path) : path_(path) {
       "  name TEXT NOT NULL UNIQUE,"
       "  request_id TEXT UNIQUE,"
       "  state INTEGER NOT NULL,"
+      "  executor_state TEXT NOT NULL DEFAULT '',"
       "  job BLOB NOT NULL)");
+  // A store made before executor_state was a column: add it. Its rows keep '' until their
+  // next update, which is right: their jobs have no executor state recorded.
+  if (!has_column("jobs", "executor_state"))
+    exec("ALTER TABLE jobs ADD COLUMN executor_state TEXT NOT NULL DEFAULT ''");
   exec("CREATE TABLE IF NOT EXISTS server (key TEXT PRIMARY KEY, value INTEGER NOT NULL)");
   exec("BEGIN IMMEDIATE");
   exec("INSERT INTO server(key, value) VALUES('incarnation', 1) "
@@ -85,23 +90,38 @@ void JobStore::exec(const char* sql) const {
   }
 }
 
+bool JobStore::has_column(const char* table, const char* column) const {
+  Statement s(db_, (std::string("PRAGMA table_info(") + table + ")").c_str(), path_);
+  while (sqlite3_step(s.get()) == SQLITE_ROW) {
+    const unsigned char* name = sqlite3_column_text(s.get(), 1);
+    if (name && std::string(reinterpret_cast<const char*>(name)) == column) return true;
+  }
+  return false;
+}
+
 void JobStore::insert(const dem::v1::Job& job, const std::string& request_id) {
-  Statement s(db_, "INSERT INTO jobs(name, request_id, state, job) VALUES(?, ?, ?, ?)", path_);
+  Statement s(db_,
+              "INSERT INTO jobs(name, request_id, state, executor_state, job) "
+              "VALUES(?, ?, ?, ?, ?)",
+              path_);
   s.bind(1, job.name());
   if (request_id.empty())
     s.bind_null(2);
   else
     s.bind(2, request_id);
   s.bind(3, static_cast<std::int64_t>(job.state()));
-  s.bind_blob(4, serialize(job));
+  s.bind(4, job.executor_state());
+  s.bind_blob(5, serialize(job));
   s.run(path_);
 }
 
 void JobStore::update(const dem::v1::Job& job) {
-  Statement s(db_, "UPDATE jobs SET state = ?, job = ? WHERE name = ?", path_);
+  Statement s(db_, "UPDATE jobs SET state = ?, executor_state = ?, job = ? WHERE name = ?",
+              path_);
   s.bind(1, static_cast<std::int64_t>(job.state()));
-  s.bind_blob(2, serialize(job));
-  s.bind(3, job.name());
+  s.bind(2, job.executor_state());
+  s.bind_blob(3, serialize(job));
+  s.bind(4, job.name());
   s.run(path_);
 }
 

@@ -124,6 +124,18 @@ bool terminal_state(const std::string& s) {
 // An ended Slurm job that a new attempt cannot fix: fail at once.
 bool hopeless_state(const std::string& s) { return s == "OUT_OF_MEMORY" || s == "DEADLINE"; }
 
+// States of a job that has been given its node and started the batch script (in this attempt),
+// or ended after that. PENDING, CONFIGURING (nodes booting), REQUEUED*, and CANCELLED or
+// BOOT_FAIL, DEADLINE (which may come before any start) are not.
+bool started_state(const std::string& s) {
+  static const char* const kStarted[] = {"RUNNING",   "COMPLETING", "SUSPENDED", "STOPPED",
+                                         "SIGNALING", "STAGE_OUT",  "COMPLETED", "FAILED",
+                                         "TIMEOUT",   "NODE_FAIL",  "PREEMPTED", "OUT_OF_MEMORY"};
+  for (const char* t : kStarted)
+    if (s == t) return true;
+  return false;
+}
+
 std::string quote_shell(const std::string& s) {
   std::string q = "'";
   for (char c : s) {
@@ -191,7 +203,32 @@ class SlurmRun {
   JobOutcome cancel();
   unsigned read_requeues() const;
   void write_requeues(unsigned n) const;
-  void pump() { events_.poll(on_sample_); }
+  // Forwards the new samples and profiles of the events file; an event means the worker ran, so
+  // the first one reports the run started (before it reaches a watcher).
+  void pump() {
+    const auto started = [this] {
+      if (!started_) report(reported_, true);
+    };
+    events_.poll(
+        [&](const dem::Sample& s) {
+          started();
+          if (on_sample_) on_sample_(s);
+        },
+        [&](const dem::v1::Profiles& p) {
+          started();
+          if (spec_.on_profiles) spec_.on_profiles(p);
+        });
+  }
+  // Job.executor_state of what Slurm answered: "STATE (Reason)" and the requeue note.
+  std::string describe(const SlurmJob& job) const;
+  // Tells the job manager the executor state, when it (or `started`) changed.
+  void report(const std::string& text, bool started);
+  void observe(const SlurmJob& job) {
+    if (job.answered) report(describe(job), job.known && started_state(job.state));
+  }
+  // Waits a little for Slurm to record the end of a job whose worker wrote its outcome (the
+  // worker exits right after), so that executor_state ends COMPLETED or FAILED, not RUNNING.
+  void observe_end();
   // Sleeps `d`, or less if `stop` is requested.
   void sleep_for(std::chrono::milliseconds d) {
     std::mutex m;
@@ -214,7 +251,49 @@ class SlurmRun {
   slurm_files::EventReader events_;
   std::string slurm_name_;
   std::string id_;
+  // ", requeue N of M after STATE" once demd has requeued the job (", requeue N of M" when the
+  // requeues were an earlier server's: their cause is in its log, not here).
+  std::string requeue_note_;
+  std::string reported_;       // the last executor state reported
+  bool reported_any_ = false;
+  bool started_ = false;       // reported started
 };
+
+std::string SlurmRun::describe(const SlurmJob& job) const {
+  std::string text = job.known ? job.state : "unknown to Slurm";
+  if (job.known && !job.reason.empty() && job.reason != "None" && job.reason != "(null)")
+    text += " (" + job.reason + ")";
+  if (!requeue_note_.empty())
+    text += requeue_note_;
+  else if (job.known && !job.restarts.empty() && job.restarts != "0")
+    // Requeued by Slurm itself (a node failure or a preemption of a --requeue job).
+    text += ", restarted " + job.restarts + " time(s) by Slurm";
+  return text;
+}
+
+void SlurmRun::report(const std::string& text, bool started) {
+  // A run that has started stays started: a requeued job pending again has computed already.
+  started = started || started_;
+  if (reported_any_ && text == reported_ && started == started_) return;
+  reported_any_ = true;
+  reported_ = text;
+  started_ = started;
+  if (spec_.on_executor_state) spec_.on_executor_state({.text = text, .started = started});
+}
+
+void SlurmRun::observe_end() {
+  const auto deadline = Clock::now() + 5s;
+  for (;;) {
+    const SlurmJob job = query(id_);
+    if (!job.answered) break;
+    if (!job.known || terminal_state(job.state) || Clock::now() >= deadline) {
+      report(describe(job), true);
+      return;
+    }
+    std::this_thread::sleep_for(250ms);
+  }
+  report(reported_, true);  // the worker ran: it wrote the outcome
+}
 
 std::string SlurmRun::submit() {
   slurm_files::write_worker_input(spec_);
@@ -346,6 +425,7 @@ void SlurmRun::write_requeues(unsigned n) const {
 
 JobOutcome SlurmRun::cancel() {
   const SlurmJob before = query(id_);
+  observe(before);
   if (before.answered && !before.known) {  // gone already, or not ours: nothing to scancel
     pump();
     if (auto outcome = slurm_files::read_outcome(spec_.folder)) return *outcome;
@@ -359,6 +439,7 @@ JobOutcome SlurmRun::cancel() {
   const auto deadline = Clock::now() + options_.cancel_wait;
   while (Clock::now() < deadline) {
     const SlurmJob job = query(id_);
+    observe(job);
     if (job.answered && (!job.known || terminal_state(job.state))) break;
     std::this_thread::sleep_for(250ms);
   }
@@ -368,11 +449,18 @@ JobOutcome SlurmRun::cancel() {
 }
 
 JobOutcome SlurmRun::run() {
+  id_ = spec_.executor_id;
   if (auto outcome = slurm_files::read_outcome(spec_.folder)) {
     pump();
+    if (id_.empty())
+      report(reported_, true);  // the worker ran: it wrote the outcome
+    else
+      observe_end();
     return *outcome;
   }
-  id_ = spec_.executor_id;
+  if (const unsigned requeues = read_requeues(); requeues > 0)
+    requeue_note_ = ", requeue " + std::to_string(requeues) + " of " +
+                    std::to_string(options_.max_requeues);
   if (id_.empty()) {
     // A server that died between sbatch and recording the id left a job of ours in Slurm.
     id_ = find_by_name();
@@ -399,6 +487,7 @@ JobOutcome SlurmRun::run() {
     if (auto outcome = slurm_files::read_outcome(spec_.folder)) {
       pump();
       spdlog::info("{}: Slurm job {}: the worker wrote its outcome", spec_.name, id_);
+      observe_end();
       return *outcome;
     }
     if (stop_.stop_requested()) {
@@ -418,6 +507,7 @@ JobOutcome SlurmRun::run() {
       } else {
         if (warned_unreachable) spdlog::info("{}: Slurm answers again", spec_.name);
         warned_unreachable = false;
+        observe(job);
         const std::string state = job.known ? job.state : "(unknown to Slurm)";
         if (state != last_state) {
           spdlog::info("{}: Slurm job {} is {}{}{}", spec_.name, id_, state,
@@ -458,10 +548,14 @@ JobOutcome SlurmRun::run() {
           write_requeues(requeues + 1);
           spdlog::warn("{}: {}; requeueing from the last checkpoint ({} of {})", spec_.name,
                        what, requeues + 1, options_.max_requeues);
+          requeue_note_ = ", requeue " + std::to_string(requeues + 1) + " of " +
+                          std::to_string(options_.max_requeues) + " after " +
+                          (job.known ? job.state : "Slurm forgot the job");
           if (!(job.known && requeue(id_))) {
             id_ = submit();
             record_(id_);
           }
+          report("REQUEUED" + requeue_note_, true);
           last_state.clear();
         }
       }
@@ -611,10 +705,20 @@ EventWriter::~EventWriter() {
 }
 
 void EventWriter::append(const dem::Sample& sample) {
-  dem::v1::Sample message;
-  to_proto(sample, message);
+  dem::v1::JobEvent event;
+  to_proto(sample, *event.mutable_sample());
+  append(event);
+}
+
+void EventWriter::append(const dem::v1::Profiles& profiles) {
+  dem::v1::JobEvent event;
+  *event.mutable_profiles() = profiles;
+  append(event);
+}
+
+void EventWriter::append(const dem::v1::JobEvent& event) {
   std::string line;
-  if (!google::protobuf::util::MessageToJsonString(message, &line).ok()) return;
+  if (!google::protobuf::util::MessageToJsonString(event, &line).ok()) return;
   pending_ += line;
   pending_ += '\n';
   // Written at once (a reader on this host sees it), fsync'ed every sync_every_ (a reader on
@@ -642,7 +746,7 @@ void EventWriter::flush() {
   last_sync_ = Clock::now();
 }
 
-std::size_t EventReader::poll(const SampleSink& sink) {
+std::size_t EventReader::poll(const SampleSink& on_sample, const ProfilesSink& on_profiles) {
   std::ifstream in(path_, std::ios::binary);
   if (!in) return 0;
   in.seekg(0, std::ios::end);
@@ -663,15 +767,35 @@ std::size_t EventReader::poll(const SampleSink& sink) {
     const std::string_view line(chunk.data() + begin, nl - begin);
     begin = nl + 1;
     if (line.empty()) continue;
-    dem::v1::Sample message;
-    if (!google::protobuf::util::JsonStringToMessage(std::string(line), &message, options).ok()) {
+    dem::v1::JobEvent event;
+    if (!google::protobuf::util::JsonStringToMessage(std::string(line), &event, options).ok()) {
       spdlog::warn("{}: skipping an unreadable line", path_.string());
       continue;
     }
+    if (event.event_case() == dem::v1::JobEvent::EVENT_NOT_SET) {
+      // Not a JobEvent (every field unknown to it): a bare Sample, as workers wrote them before
+      // the file carried profiles; a server may re-attach to such a worker after an upgrade.
+      if (!google::protobuf::util::JsonStringToMessage(std::string(line),
+                                                       event.mutable_sample(), options)
+               .ok()) {
+        spdlog::warn("{}: skipping an unreadable line", path_.string());
+        continue;
+      }
+    }
+    if (event.has_profiles()) {
+      const dem::v1::Profiles& p = event.profiles();
+      if (any_profiles_ && p.time() <= last_profiles_time_) continue;
+      any_profiles_ = true;
+      last_profiles_time_ = p.time();
+      if (on_profiles) on_profiles(p);
+      ++delivered;
+      continue;
+    }
+    const dem::v1::Sample& message = event.sample();
     if (any_ && message.step() <= last_step_) continue;
     any_ = true;
     last_step_ = message.step();
-    if (sink) sink(from_proto(message));
+    if (on_sample) on_sample(from_proto(message));
     ++delivered;
   }
   offset_ += begin;

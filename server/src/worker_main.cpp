@@ -4,7 +4,8 @@
 //
 // Reads the case and the spec, validates the case, runs the engine with the result file and
 // checkpoints (resuming from DIR/checkpoint.h5 when there is one), appends each sample to
-// DIR/events.jsonl and writes DIR/outcome at the end. On SIGTERM or SIGINT (scancel, the time
+// DIR/events.jsonl with the live profiles (the server forwards both to WatchJob) and writes
+// DIR/outcome at the end. On SIGTERM or SIGINT (scancel, the time
 // limit, preemption) it stops at the next check, writes a checkpoint and exits without an
 // outcome, so that the server requeues or cancels it.
 //
@@ -140,10 +141,13 @@ int main(int argc, char** argv) {
       return 66;
     }
     std::uint64_t samples = 0;
-    outcome = dem::service::run_job(spec, stop.get_token(), [&](const dem::Sample& s) {
-      events->append(s);
-      ++samples;
-    });
+    outcome = dem::service::run_job(
+        spec, stop.get_token(),
+        [&](const dem::Sample& s) {
+          events->append(s);
+          ++samples;
+        },
+        [&](const dem::v1::Profiles& p) { events->append(p); });
     try {
       events->flush();
     } catch (const std::exception& e) {

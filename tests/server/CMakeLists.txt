@@ -17,9 +17,13 @@ target_compile_definitions(server_integration_tests PRIVATE
 add_dependencies(server_integration_tests demd demctl)
 gtest_discover_tests(server_integration_tests PROPERTIES LABELS integration TIMEOUT 300)
 
-# The job manager and executor without the network.
-add_executable(service_unit_tests executor_test.cpp)
-target_link_libraries(service_unit_tests PRIVATE dem_service GTest::gtest_main)
+# The job manager and executor without the network; the job store's schema (sqlite3 itself
+# writes a store of an older schema) and the Slurm worker's events file without a cluster.
+find_package(SQLite3 REQUIRED)
+add_executable(service_unit_tests executor_test.cpp executor_state_test.cpp)
+target_link_libraries(service_unit_tests PRIVATE dem_service SQLite::SQLite3 GTest::gtest_main)
+target_compile_definitions(service_unit_tests PRIVATE
+  EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
 gtest_discover_tests(service_unit_tests PROPERTIES LABELS unit)
 
 # The figures of a sweep, on a synthetic summary whose fit is known (python3-matplotlib).

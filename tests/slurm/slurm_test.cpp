@@ -1,10 +1,12 @@
 // demd --executor slurm against a real one-node Slurm cluster (scripts/slurm_cluster.sh):
-// submit and watch, cancel, a worker killed mid-run and requeued from its checkpoint, the
+// submit and watch (samples and profiles), a job waiting in Slurm's queue (QUEUED with Slurm's
+// state and reason), cancel, a worker killed mid-run and requeued from its checkpoint, the
 // requeue bound, and a server restart while the Slurm job runs. Needs root (the cluster's
 // daemons); skipped otherwise.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -146,7 +148,8 @@ class Slurm : public ::testing::Test {
   }
 
   // Follows WatchJob until the job ends, or `on_sample` returns false (then returns at once).
-  // Fills `samples` with every sample seen; returns the last Job of the stream.
+  // Fills `samples` with every sample seen, and profiles_ and snapshots_ with every profiles
+  // and Job event; returns the last Job of the stream.
   Job watch(dem::v1::DemService::Stub& stub, const std::string& name,
             std::vector<dem::v1::Sample>& samples,
             const std::function<bool(const dem::v1::Sample&)>& on_sample = {},
@@ -161,8 +164,10 @@ class Slurm : public ::testing::Test {
     while (reader->Read(&event)) {
       if (event.has_job()) {
         last = event.job();
+        snapshots_.push_back(last);
         if (!last.executor_id().empty()) remember(last.executor_id());
       }
+      if (event.has_profiles()) profiles_.push_back(event.profiles());
       if (event.has_sample()) {
         samples.push_back(event.sample());
         if (on_sample && !on_sample(event.sample())) {
@@ -183,8 +188,43 @@ class Slurm : public ::testing::Test {
     return data / "jobs" / name.substr(5);
   }
 
+  // "STATE executor_state" of every Job event watch() saw, in order.
+  std::vector<std::string> states_seen() const {
+    std::vector<std::string> seen;
+    for (const Job& j : snapshots_)
+      seen.push_back(dem::v1::JobState_Name(j.state()) + " " + j.executor_state());
+    return seen;
+  }
+  // The first Job event whose executor_state starts with `prefix`; null if none.
+  const Job* snapshot_with(const std::string& prefix) const {
+    for (const Job& j : snapshots_)
+      if (j.executor_state().starts_with(prefix)) return &j;
+    return nullptr;
+  }
+
   std::vector<std::string> slurm_ids_;
+  std::vector<dem::v1::Profiles> profiles_;
+  std::vector<Job> snapshots_;
 };
+
+std::string joined(const std::vector<std::string>& lines) {
+  std::string text;
+  for (const std::string& l : lines) text += l + "\n";
+  return text;
+}
+
+// Profiles at the first sample and every `interval` after it, once each, in order, as for a
+// local job.
+void expect_whole_profiles(const std::vector<dem::v1::Profiles>& profiles, double duration,
+                           double interval) {
+  ASSERT_EQ(profiles.size(), static_cast<std::size_t>(duration / interval + 0.5) + 1);
+  for (std::size_t i = 0; i < profiles.size(); ++i) {
+    EXPECT_NEAR(profiles[i].time(), interval * static_cast<double>(i), 1e-6) << i;
+    EXPECT_GT(profiles[i].z_size(), 0) << i;
+    EXPECT_EQ(profiles[i].phi_size(), profiles[i].z_size()) << i;
+    EXPECT_EQ(profiles[i].vx_size(), profiles[i].z_size()) << i;
+  }
+}
 
 // Every sample once, in order, from the start to the end of the run.
 void expect_whole_series(const std::vector<dem::v1::Sample>& samples, double duration,
@@ -201,7 +241,8 @@ TEST_F(Slurm, SubmittedJobRunsAsABatchJobAndStreamsItsSamples) {
   const std::filesystem::path data = make_temp_dir("slurm-submit");
   auto demd = start_demd(data);
   auto stub = demd->stub();
-  const dem::v1::Case c = quick_case();
+  dem::v1::Case c = quick_case();
+  c.mutable_observables()->set_profile_interval(1);
   const std::string name = submit(*stub, c);
   std::vector<dem::v1::Sample> samples;
   const Job end = watch(*stub, name, samples);
@@ -211,6 +252,16 @@ TEST_F(Slurm, SubmittedJobRunsAsABatchJobAndStreamsItsSamples) {
   EXPECT_EQ(slurm_field(end.executor_id(), "JobState"), "COMPLETED");
   EXPECT_EQ(slurm_field(end.executor_id(), "JobName"), "dem-" + name.substr(5));
   expect_whole_series(samples, c.run().duration(), c.run().sample_interval());
+  // The live profiles come back from the worker through the events file.
+  expect_whole_profiles(profiles_, c.run().duration(), 1);
+  EXPECT_EQ(end.executor_state(), "COMPLETED") << joined(states_seen());
+  // demctl watch replays them, with Slurm's state on the job's lines.
+  const ProcessResult watched = run_process({DEMCTL_PATH, "--server", demd->address(), "watch",
+                                             name});
+  EXPECT_EQ(watched.exit_code, 0) << watched.output;
+  EXPECT_NE(watched.output.find("profiles t 5.000"), std::string::npos) << watched.output;
+  EXPECT_NE(watched.output.find("SUCCEEDED, slurm: COMPLETED"), std::string::npos)
+      << watched.output;
   const std::filesystem::path folder = folder_of(data, name);
   EXPECT_TRUE(std::filesystem::exists(folder / "result.h5"));
   EXPECT_GT(end.result_size(), 0u);
@@ -220,6 +271,65 @@ TEST_F(Slurm, SubmittedJobRunsAsABatchJobAndStreamsItsSamples) {
   const ProcessResult fetch = run_process({DEMCTL_PATH, "--server", demd->address(), "fetch",
                                            name, "-o", (data / "fetched.h5").string()});
   EXPECT_EQ(fetch.exit_code, 0) << fetch.output;
+  demd.reset();
+  std::filesystem::remove_all(data);
+}
+
+TEST_F(Slurm, JobWaitingInSlurmsQueueIsQueuedWithSlurmsReasonThenRunning) {
+  const std::filesystem::path data = make_temp_dir("slurm-pending");
+  auto demd = start_demd(data);
+  auto stub = demd->stub();
+  // The whole node taken by a job that computes nothing: ours must wait for it.
+  const Shell blocker = sh("sbatch --parsable --exclusive --job-name=dem-test-blocker "
+                           "--output=/dev/null --wrap 'sleep 300'");
+  ASSERT_EQ(blocker.exit_code, 0) << blocker.output;
+  const std::string blocker_id = blocker.output.substr(0, blocker.output.find_first_of(";\n"));
+  remember(blocker_id);
+  for (int i = 0; i < 100 && slurm_field(blocker_id, "JobState") != "RUNNING"; ++i)
+    std::this_thread::sleep_for(100ms);
+  ASSERT_EQ(slurm_field(blocker_id, "JobState"), "RUNNING");
+
+  const dem::v1::Case c = quick_case();
+  const std::string name = submit(*stub, c);
+  // Slurm gives the reason once its scheduler has looked at the job (at once, or at its next
+  // pass): "PENDING (Resources)", or "PENDING (Priority)".
+  Job pending;
+  for (int i = 0; i < 200; ++i) {
+    pending = get(*stub, name);
+    if (pending.executor_state().starts_with("PENDING (")) break;
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_TRUE(pending.executor_state().starts_with("PENDING (")) << pending.executor_state();
+  EXPECT_EQ(pending.state(), dem::v1::QUEUED);
+  EXPECT_EQ(pending.start_time_unix_ms(), 0);
+  ASSERT_FALSE(pending.executor_id().empty());
+  EXPECT_EQ(slurm_field(pending.executor_id(), "JobState"), "PENDING");
+  const std::string shown = pending.executor_state();
+  // demctl shows it: get with the Slurm id, list on the job's line.
+  const ProcessResult got = run_process({DEMCTL_PATH, "--server", demd->address(), "get", name});
+  EXPECT_NE(got.output.find("state: QUEUED"), std::string::npos) << got.output;
+  EXPECT_NE(got.output.find("executor: slurm job " + pending.executor_id() + ": " + shown),
+            std::string::npos)
+      << got.output;
+  const ProcessResult listed = run_process({DEMCTL_PATH, "--server", demd->address(), "list"});
+  EXPECT_NE(listed.output.find("QUEUED"), std::string::npos) << listed.output;
+  EXPECT_NE(listed.output.find("slurm: " + shown), std::string::npos) << listed.output;
+
+  ASSERT_EQ(sh("scancel " + blocker_id).exit_code, 0);
+  std::vector<dem::v1::Sample> samples;
+  const Job end = watch(*stub, name, samples);
+  ASSERT_EQ(end.state(), dem::v1::SUCCEEDED) << end.error() << "\n" << demd->log();
+  expect_whole_series(samples, c.run().duration(), c.run().sample_interval());
+  // QUEUED while Slurm has it pending, RUNNING from when Slurm runs it, never back.
+  const std::vector<std::string> seen = states_seen();
+  const auto running = std::find(seen.begin(), seen.end(), "RUNNING RUNNING");
+  ASSERT_NE(running, seen.end()) << joined(seen);
+  EXPECT_NE(std::find(seen.begin(), running, "QUEUED " + shown), running) << joined(seen);
+  for (auto it = seen.begin(); it != running; ++it)
+    EXPECT_TRUE(it->starts_with("QUEUED")) << joined(seen);
+  for (auto it = running; it != seen.end(); ++it)
+    EXPECT_FALSE(it->starts_with("QUEUED")) << joined(seen);
+  EXPECT_EQ(seen.back(), "SUCCEEDED COMPLETED") << joined(seen);
   demd.reset();
   std::filesystem::remove_all(data);
 }
@@ -267,9 +377,22 @@ TEST_F(Slurm, KilledWorkerIsRequeuedAndFinishesFromItsCheckpoint) {
   const Shell kill = sh("scancel --batch --signal=KILL " + id);
   ASSERT_EQ(kill.exit_code, 0) << kill.output;
   samples.clear();  // a new WatchJob replays the job's events from the start
+  profiles_.clear();
+  snapshots_.clear();
   const Job end = watch(*stub, name, samples, {}, 240s);
   ASSERT_EQ(end.state(), dem::v1::SUCCEEDED) << end.error() << "\n" << demd->log();
   EXPECT_EQ(end.executor_id(), id);  // requeued, not submitted again
+  // The requeue shows in executor_state: Slurm's FAILED, demd's requeue, Slurm's next attempt,
+  // and it stays there to the end; the job stays RUNNING throughout.
+  const std::string seen = joined(states_seen());
+  EXPECT_NE(snapshot_with("FAILED"), nullptr) << seen;
+  const Job* requeued = snapshot_with("REQUEUED, requeue 1 of 3 after FAILED");
+  ASSERT_NE(requeued, nullptr) << seen;
+  EXPECT_EQ(requeued->state(), dem::v1::RUNNING);
+  EXPECT_NE(seen.find("RUNNING RUNNING, requeue 1 of 3 after FAILED"), std::string::npos) << seen;
+  EXPECT_EQ(end.executor_state(), "COMPLETED, requeue 1 of 3 after FAILED") << seen;
+  // Profiles, as samples, once each although the second attempt repeated some.
+  expect_whole_profiles(profiles_, c.run().duration(), 5);
   EXPECT_EQ(slurm_field(id, "Restarts"), "1");
   EXPECT_EQ(read_text(folder / "requeues"), "1\n");
   const std::string worker_log = read_text(folder / "worker.log");
@@ -316,6 +439,15 @@ TEST_F(Slurm, JobThatReachesItsTimeLimitIsRequeuedFromItsCheckpoint) {
   EXPECT_EQ(slurm_field(id, "Restarts"), "1");
   EXPECT_EQ(read_text(folder / "requeues"), "1\n");
   EXPECT_EQ(get(*stub, name).state(), dem::v1::RUNNING);
+  // Slurm's TIMEOUT was shown, then the requeue; Slurm runs it again (demd polls every 0.5 s).
+  EXPECT_NE(snapshot_with("TIMEOUT"), nullptr) << joined(states_seen());
+  std::string state;
+  for (int i = 0; i < 50; ++i) {
+    state = get(*stub, name).executor_state();
+    if (state == "RUNNING, requeue 1 of 3 after TIMEOUT") break;
+    std::this_thread::sleep_for(100ms);
+  }
+  EXPECT_EQ(state, "RUNNING, requeue 1 of 3 after TIMEOUT") << joined(states_seen());
   // Done here: cancel it.
   dem::v1::CancelJobRequest request;
   request.set_name(name);

@@ -1,5 +1,6 @@
 // The jobs of a server: validation at submission, the queue, the state machine
-// QUEUED -> RUNNING -> SUCCEEDED | FAILED | CANCELLED, the event log that watchers follow, and
+// QUEUED -> RUNNING -> SUCCEEDED | FAILED | CANCELLED (QUEUED until the backend says the run
+// started: a job waiting in Slurm's queue is QUEUED), the event log that watchers follow, and
 // the result files in the data folder. Knows the proto messages, not gRPC.
 #pragma once
 

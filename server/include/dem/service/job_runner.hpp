@@ -16,6 +16,17 @@
 
 namespace dem::service {
 
+// What a backend says about a run in its executor's own terms (JobSpec::on_executor_state).
+struct ExecutorState {
+  // Job.executor_state: e.g. "PENDING (Resources)", "RUNNING, requeue 1 of 3 after TIMEOUT";
+  // empty for an executor that has no states of its own (the local one).
+  std::string text;
+  // The run has begun computing (now or in an earlier attempt): the job is RUNNING from the
+  // first such report on. Before it the job stays QUEUED: waiting in the executor's queue is
+  // still waiting, whoever's queue it is.
+  bool started = false;
+};
+
 struct JobSpec {
   std::string name;  // jobs/{id}, for logs
   dem::v1::Case case_message;
@@ -36,6 +47,10 @@ struct JobSpec {
   // Where the live height profiles go (the WatchJob stream); empty: nowhere. A backend that
   // cannot bring them back from where the job runs leaves them out.
   std::function<void(const dem::v1::Profiles&)> on_profiles;
+  // Where the backend reports the executor's state of the run, each time it changes. Every
+  // backend reports started = true once the run computes (the local one at once), before its
+  // first sample. Empty: nowhere.
+  std::function<void(const ExecutorState&)> on_executor_state;
 };
 
 enum class JobEnd { kSucceeded, kCancelled, kFailed };
@@ -57,7 +72,8 @@ JobOutcome run_job(const JobSpec& spec, std::stop_token stop, const SampleSink& 
                    const ProfilesSink& on_profiles = {});
 
 // Where jobs run. execute() blocks its executor slot until the job has ended or `stop` is
-// requested (then the job must stop and keep a checkpoint, so that it can be resumed).
+// requested (then the job must stop and keep a checkpoint, so that it can be resumed). The job
+// is QUEUED until the backend reports, through spec.on_executor_state, that the run started.
 class JobBackend {
  public:
   virtual ~JobBackend() = default;
@@ -74,6 +90,8 @@ class LocalBackend final : public JobBackend {
  public:
   JobOutcome execute(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample,
                      const std::function<void(const std::string&)>&) override {
+    // No queue of its own: the run starts in this slot, now.
+    if (spec.on_executor_state) spec.on_executor_state({.text = {}, .started = true});
     return run_job(spec, stop, on_sample, spec.on_profiles);
   }
   const char* name() const override { return "local"; }

@@ -1,7 +1,9 @@
 // The durable record of a server's jobs: an SQLite database in the data folder, written in
 // transactions, so that after a crash (kill -9 included) every job is known with its last
 // recorded state. Samples are not stored here (they are in the result file); the job message
-// is, with its latest progress at each state change and checkpoint.
+// is, with its latest progress at each state change and checkpoint. The job message is the
+// record; `state` and `executor_state` are copies of two of its fields in columns of their
+// own, for people who look at the store with sqlite3 (which jobs are pending in Slurm?).
 #pragma once
 
 #include <cstdint>
@@ -46,6 +48,7 @@ class JobStore {
 
  private:
   void exec(const char* sql) const;
+  bool has_column(const char* table, const char* column) const;
   sqlite3* db_ = nullptr;
   std::filesystem::path path_;
   std::uint64_t incarnation_ = 0;

@@ -5,8 +5,9 @@
 //   case.binpb     the case (a serialized dem.v1.Case)                        server -> worker
 //   worker.spec    name, code version, checkpoint interval (key=value lines) server -> worker
 //   job.sbatch     the batch script (sbatch options, then `exec dem-worker`)  server -> Slurm
-//   events.jsonl   one dem.v1.Sample a line (protobuf JSON), appended and     worker -> server
-//                  fsync'ed as the run goes; the server follows it by offset
+//   events.jsonl   one dem.v1.JobEvent a line (protobuf JSON) holding a       worker -> server
+//                  sample or live profiles, appended and fsync'ed as the run
+//                  goes; the server follows it by offset
 //   outcome        how the run ended, written once, atomically (tmp + rename)  worker -> server
 //                  first line `succeeded` or `failed`, then the error text
 //   worker.log     the worker's stdout and stderr, appended by every attempt   (for people)
@@ -61,8 +62,9 @@ class SlurmBackend final : public JobBackend {
  public:
   explicit SlurmBackend(SlurmOptions options);
   // Submits the job (or, with spec.executor_id set, re-attaches to that Slurm job), records the
-  // Slurm job id, streams the samples from the events file and returns once the worker has
-  // written its outcome. On `stop`: with *spec.user_cancel set, scancel and kCancelled; without
+  // Slurm job id, streams the samples and profiles from the events file, reports Slurm's state
+  // of the job (spec.on_executor_state: started once Slurm runs it or its first event arrives)
+  // and returns once the worker has written its outcome. On `stop`: with *spec.user_cancel set, scancel and kCancelled; without
   // (a server shutdown), kCancelled at once and the Slurm job keeps running for the next
   // server to re-attach to. Never throws.
   JobOutcome execute(const JobSpec& spec, std::stop_token stop, const SampleSink& on_sample,
@@ -99,7 +101,8 @@ void write_outcome(const std::filesystem::path& folder, const JobOutcome& outcom
 std::optional<JobOutcome> read_outcome(const std::filesystem::path& folder);
 
 // The worker's side of events.jsonl: cuts a partial last line an earlier attempt may have left,
-// then appends one line per sample; fsyncs at most every `sync_every` (and in flush()).
+// then appends one line per sample or profiles (a dem.v1.JobEvent with one of them); fsyncs at
+// most every `sync_every` (and in flush()).
 class EventWriter {
  public:
   explicit EventWriter(const std::filesystem::path& path,
@@ -108,9 +111,11 @@ class EventWriter {
   EventWriter(const EventWriter&) = delete;
   EventWriter& operator=(const EventWriter&) = delete;
   void append(const dem::Sample& sample);
+  void append(const dem::v1::Profiles& profiles);
   void flush();  // write and fsync what is buffered
 
  private:
+  void append(const dem::v1::JobEvent& event);
   int fd_ = -1;
   std::string pending_;
   std::chrono::steady_clock::time_point last_sync_;
@@ -119,13 +124,16 @@ class EventWriter {
 
 // The server's side: reads the lines added since the last call (reopening the file each time,
 // which also gives NFS's close-to-open consistency), keeps a partial last line for later.
-// Samples at or before the last step delivered are skipped: a resumed worker repeats the
-// samples between its checkpoint and where it was killed.
+// Samples at or before the last step delivered, and profiles at or before the time of the last
+// profiles delivered, are skipped: a resumed worker repeats those between its checkpoint and
+// where it was killed. A line that is a bare dem.v1.Sample (a worker older than profiles in
+// the file) is read as a sample.
 class EventReader {
  public:
   explicit EventReader(std::filesystem::path path) : path_(std::move(path)) {}
-  // Calls `sink` for each new sample; returns how many.
-  std::size_t poll(const SampleSink& sink);
+  // Calls `on_sample` for each new sample and `on_profiles` for new profiles, in the file's
+  // order; returns how many events were delivered.
+  std::size_t poll(const SampleSink& on_sample, const ProfilesSink& on_profiles = {});
   std::uint64_t last_step() const { return last_step_; }
 
  private:
@@ -133,6 +141,8 @@ class EventReader {
   std::uint64_t offset_ = 0;
   std::uint64_t last_step_ = 0;
   bool any_ = false;
+  double last_profiles_time_ = 0;
+  bool any_profiles_ = false;
 };
 
 }  // namespace slurm_files
