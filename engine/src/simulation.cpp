@@ -289,14 +289,15 @@ void Simulation::compute_forces_impl(bool advance) {
   constexpr bool kGrainHistory = kGrainFriction && GrainLaw == TangentialLaw::kHistory;
   constexpr bool kWallHistory = kWallFriction && WallLaw == TangentialLaw::kHistory;
 
-  // Adds a contact's results to grain i (+) and to grain j (-; only when j is a grain): the
-  // force, the dissipative normal force, the tangential force and the torque -R n x F_t. Grain
-  // i is always the thread's own; j's sums go in place when the thread owns j, else into its
-  // spill (added after the loop, in thread order).
+  // Adds a contact's results to grain i (+, into to_i: the grain's loads, or the running sum
+  // of its row) and to grain j (-; only when j is a grain): the force, the dissipative normal
+  // force, the tangential force and the torque -R n x F_t. Grain i is always the thread's own;
+  // j's sums go in place when the thread owns j, else into its spill (added after the loop, in
+  // thread order).
   auto add_contact = [&]<bool kFriction, std::size_t N>(const ContactBatch<N>& b, std::size_t q,
-                                                        std::uint32_t i, std::uint32_t j,
-                                                        bool j_is_grain, std::uint32_t end,
-                                                        Impl::Spill& spill) {
+                                                        std::uint32_t i, double* load_i,
+                                                        std::uint32_t j, bool j_is_grain,
+                                                        std::uint32_t end, Impl::Spill& spill) {
     const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q];
     const double f_n = b.normal[q], d = b.normal_dissipative[q];
     const double tfx = b.tx[q], tfy = b.ty[q], tfz = b.tz[q];
@@ -306,7 +307,6 @@ void Simulation::compute_forces_impl(bool advance) {
     constexpr int kUsed = kFriction ? kLoad : kFrictionlessLoad;
     const double ri = radius[i];
     const double to_i[kLoad] = {fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, -ri * ax, -ri * ay, -ri * az};
-    double* const load_i = loads + std::size_t{i} * kLoad;
     for (int c = 0; c < kUsed; ++c) load_i[c] += to_i[c];
     if (!j_is_grain) return;
     const double rj = radius[j];
@@ -360,6 +360,16 @@ void Simulation::compute_forces_impl(bool advance) {
     const double* const wz = g.wz.data();
     const std::uint32_t* const partner = partners.data();
     const double period = length, half_period = half_length;
+    // The contacts of a row, summed here and added to the row's grain once the row is done (a
+    // row's sum does not depend on which open pairs the list holds). No pair has j == i, and
+    // rows come in order, so a grain's sum as j of earlier rows is complete before its own.
+    std::uint32_t row = first;
+    alignas(64) double row_sum[kLoad] = {};
+    auto flush_row = [&] {
+      if (row >= end) return;  // a thread without grains
+      double* const load = loads + std::size_t{row} * kLoad;
+      for (int c = 0; c < kLoad; ++c) load[c] += row_sum[c], row_sum[c] = 0;
+    };
 
     // The thread's pairs in blocks, three loops each: the first (vector lanes) finds the pairs
     // in contact, about half of a dense bed's list in no predictable pattern, and which
@@ -435,9 +445,11 @@ void Simulation::compute_forces_impl(bool advance) {
         const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
         if constexpr (kGrainHistory) spring_x[k] = b.sx[q], spring_y[k] = b.sy[q], spring_z[k] = b.sz[q];
         add_sums(sums, b, q, radius[i] + radius[j], i, j);
-        add_contact.template operator()<kGrainFriction>(b, q, i, j, true, end, spill);
+        if (i != row) flush_row(), row = i;
+        add_contact.template operator()<kGrainFriction>(b, q, i, row_sum, j, true, end, spill);
       }
     }
+    flush_row();
     m.sums[t] = sums;
   };
 
@@ -468,7 +480,8 @@ void Simulation::compute_forces_impl(bool advance) {
             spring = Vec3(b.sx[q], b.sy[q], b.sz[q]);
           }
           add_sums(sums, b, q, 2 * radius[i], i, UINT32_MAX - w);
-          add_contact.template operator()<kWallFriction>(b, q, i, 0, false, end, m.spills[t]);
+          add_contact.template operator()<kWallFriction>(b, q, i, loads + std::size_t{i} * kLoad, 0,
+                                                         false, end, m.spills[t]);
         }
       };
       std::uint32_t count = 0;
@@ -596,7 +609,11 @@ struct LaneSums {
   double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   std::size_t next = 0;  // lane of the next value
   void add(const double* values, std::size_t count) {
-    for (std::size_t k = 0; k < count; ++k) {
+    std::size_t k = 0;
+    if (next == 0)  // whole rows of eight: one vector addition each
+      for (; k + 8 <= count; k += 8)
+        for (int l = 0; l < 8; ++l) lane[l] += values[k + l];
+    for (; k < count; ++k) {
       lane[next] += values[k];
       next = (next + 1) & 7;
     }
