@@ -194,19 +194,25 @@ int main(int argc, char** argv) {
         grains > 0 ? 2.0 * static_cast<double>(sim.contact_count()) / grains : 0;
     const std::uint64_t rss = peak_rss_bytes();
     const std::size_t state_bytes = sim.state_bytes();
+    // How idle OpenMP threads wait at the barriers of each step: spinning ("active", libgomp's
+    // default for a while) wins on dedicated cores and loses badly on a shared, oversubscribed
+    // machine, where "passive" (sleep) is several times faster with two threads.
+    const char* policy = std::getenv("OMP_WAIT_POLICY");
+    const std::string wait_policy = policy ? policy : "unset (libgomp default)";
     if (json) {
       std::printf(
           "{\"particle_steps_per_second\": %.6g, \"steps\": %llu, \"grains\": %zu, "
           "\"threads\": %u, \"wall_seconds\": %.6g, \"cpu_seconds\": %.6g, \"rebuilds\": %llu, "
           "\"contacts_per_grain\": %.6g, \"peak_rss_bytes\": %llu, \"state_bytes_per_grain\": "
-          "%.6g, \"simd\": \"%s\", \"command\": \"%s\"}\n",
+          "%.6g, \"simd\": \"%s\", \"omp_wait_policy\": \"%s\", \"command\": \"%s\"}\n",
           throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
           wall, cpu, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
           static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
-          DEM_BENCH_SIMD, json_escape(command).c_str());
+          DEM_BENCH_SIMD, wait_policy.c_str(), json_escape(command).c_str());
     } else {
       std::printf("command:             %s\n", command.c_str());
       std::printf("simd:                %s\n", DEM_BENCH_SIMD);
+      std::printf("OMP_WAIT_POLICY:     %s\n", wait_policy.c_str());
       std::printf("grains:              %zu\n", sim.grain_count());
       std::printf("threads:             %u\n", scene.threads);
       std::printf("steps:               %llu (dt = %g)\n", static_cast<unsigned long long>(steps),
