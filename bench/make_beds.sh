@@ -1,36 +1,95 @@
 #!/usr/bin/env bash
-# Makes the settled beds the benchmark scenes start from (issue 4), into a folder, once:
-# an existing bed is kept (delete it to remake it). Beds are big (1 MB per 10,000 grains):
+# Makes the start states the benchmark scenes start from (issue 4), into a folder, once:
+# an existing state is kept (delete it to remake it). States are big (1 MB per 10,000 grains):
 # never commit them; the default folder is a cache in the build folder.
 #
-#   bench/make_beds.sh BUILD_DIR [OUT_DIR] [--dt DT] [--scenes "w34_h8 w68_h8"]
+#   bench/make_beds.sh BUILD_DIR [OUT_DIR] [--dt DT] [--scenes "w34_h8 w68_h8 w34_h4_theta50_flow"]
+#                      [--flow-time T]
 #
-# Each bed: the study's case examples/study/<scene>_theta30.toml settled at inclination 0 by
-# `dem-bench CASE --write-settled FILE` from the seeded loose layer until the kinetic energy per
-# grain is below 1e-5 mgD (at most 40 time units), velocities and spins then zeroed. The
-# settling dt (default 2e-4, t_c/25) only makes the bed; the benchmark runs use the case's dt.
+# <scene> (e.g. w34_h8, w68_h8): a settled bed, <scene>_settled.txt. The case
+# examples/study/<scene>_theta30.toml (or bench/scenes/<scene>_theta30.toml) settled at
+# inclination 0 by `dem-bench CASE --write-settled FILE` from the seeded loose layer until the
+# kinetic energy per grain is below 1e-5 mgD (at most 40 time units), velocities and spins then
+# zeroed. The settling dt (default 2e-4, t_c/25) only makes the bed; the benchmark runs use the
+# case's dt.
+#
+# <study case>_flow (e.g. w34_h4_theta50_flow): a fast, dilute state, <study case>_flow.txt.
+# The study case examples/study/<study case>.toml run by `demctl run` (BUILD_DIR/client/demctl,
+# one thread, its seed) from its loose layer for T time units (--flow-time, default 100) at
+# dt = DT; its /grains/final with velocities and spins, in cell order.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
-[[ $# -ge 1 ]] || { sed -n '2,12p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 64; }
+py=/usr/bin/python3
+[[ $# -ge 1 ]] || { sed -n '2,19p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 64; }
 build=$(cd "$1" && pwd); shift
 out="$build/beds"
 if [[ $# -gt 0 && $1 != --* ]]; then out=$1; shift; fi
-dt=2e-4; scenes="w34_h8"
+dt=2e-4; scenes="w34_h8"; flow_time=100
 while [[ $# -gt 0 ]]; do
   case $1 in
     --dt) dt=$2; shift 2 ;;
     --scenes) scenes=$2; shift 2 ;;
+    --flow-time) flow_time=$2; shift 2 ;;
     *) echo "unknown option $1" >&2; exit 64 ;;
   esac
 done
 bench="$build/bench/dem-bench"
-[[ -x $bench ]] || { echo "no $bench: ninja -C $build dem-bench" >&2; exit 66; }
 mkdir -p "$out"
+
+flow_state() {  # STUDY_CASE: the fast, dilute state
+  local c=$1 state="$out/${1}_flow.txt" demctl="$build/client/demctl"
+  [[ -x $demctl ]] || { echo "no $demctl: ninja -C $build demctl" >&2; exit 66; }
+  local src="$root/examples/study/$c.toml"
+  [[ -f $src ]] || { echo "no $src" >&2; exit 66; }
+  # The study case with a short duration: its transient's start is what makes grains fly; a
+  # single thread because results are bitwise reproducible only for a given thread count.
+  sed -e "s/^duration = .*/duration = $flow_time/" -e "s/^dt = .*/dt = $dt/" \
+      -e "s/^sample_interval = .*/sample_interval = $flow_time/" -e "s/^seed = .*/&\nthreads = 1/" \
+      "$src" > "$out/${c}_flow.toml"
+  "$demctl" run "$out/${c}_flow.toml" -o "$out/${c}_flow.h5" > "$out/${c}_flow.log" 2>&1 ||
+    { tail -3 "$out/${c}_flow.log" >&2; exit 1; }
+  "$py" - "$out/${c}_flow.h5" "$state.tmp" "$flow_time" "$dt" <<'PY'
+import sys
+import h5py
+import numpy as np
+with h5py.File(sys.argv[1], "r") as f:
+    g = np.array(f["/grains/final"])  # x y z vx vy vz wx wy wz d
+# Cell order (z-major), as dem-bench --write-settled writes beds: the engine keeps the start
+# state's memory order, so an unsorted state would time the cache, not the engine.
+cell = 1.2
+order = np.lexsort((g[:, 0], np.floor(g[:, 1] / cell), np.floor(g[:, 2] / cell)))
+g = g[order]
+z = g[:, 2]
+ke = 0.5 * np.sum(g[:, 3:6] ** 2) / len(g)
+with open(sys.argv[2], "w") as out:
+    out.write("# fast, dilute state: %s time units at dt = %s from the loose layer; "
+              "x y z vx vy vz wx wy wz d\n" % (sys.argv[3], sys.argv[4]))
+    out.write("# <v_x> = %.4g, kinetic energy per grain %.4g mgD, z median %.3g, 90th "
+              "percentile %.3g, max %.3g\n" % (g[:, 3].mean(), ke, np.median(z),
+                                                np.percentile(z, 90), z.max()))
+    for r in g:
+        out.write(" ".join(repr(float(v)) for v in r) + "\n")
+print("<v_x> = %.4g, kinetic energy per grain %.4g mgD, z median %.3g, 90th percentile %.3g, "
+      "max %.3g" % (g[:, 3].mean(), ke, np.median(z), np.percentile(z, 90), z.max()))
+PY
+  mv "$state.tmp" "$state"
+  rm -f "$out/${c}_flow.h5" "$out/${c}_flow.xdmf"
+  echo "made $state ($(grep -vc '^#' "$state") grains)"
+}
+
 for s in $scenes; do
+  if [[ $s == *_flow ]]; then
+    [[ -s $out/$s.txt ]] && { echo "kept $out/$s.txt"; continue; }
+    flow_state "${s%_flow}"
+    continue
+  fi
   bed="$out/${s}_settled.txt"
   if [[ -s $bed ]]; then echo "kept $bed"; continue; fi
-  "$bench" "$root/examples/study/${s}_theta30.toml" --dt "$dt" --threads 2 \
+  [[ -x $bench ]] || { echo "no $bench: ninja -C $build dem-bench" >&2; exit 66; }
+  case_file="$root/examples/study/${s}_theta30.toml"
+  [[ -f $case_file ]] || case_file="$root/bench/scenes/${s}_theta30.toml"
+  "$bench" "$case_file" --dt "$dt" --threads 2 \
     --write-settled "$bed.tmp" 2> "$out/${s}_settle.log"
   mv "$bed.tmp" "$bed"
   echo "made $bed ($(grep -vc '^#' "$bed") grains)"

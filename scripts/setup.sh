@@ -17,7 +17,7 @@ packages=(
 )
 
 if [[ "${1:-}" == "--bench" ]]; then
-  packages+=(lammps liggghts valgrind hyperfine)
+  packages+=(lammps liggghts time valgrind hyperfine)  # time: /usr/bin/time, speed_peers.sh
 fi
 
 missing=()
