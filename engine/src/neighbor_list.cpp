@@ -32,14 +32,27 @@ void NeighborList::build(const GrainArrays& g) {
     return static_cast<std::uint64_t>((iz * ny + iy) * nx + ix);
   };
 
-  // Sort grains by cell; occupied cells become runs of equal keys.
+  // Sort grains by cell; occupied cells become runs of equal keys. Key and index packed in one
+  // integer when the key fits in 32 bits (always, short of grains a billion diameters up): a
+  // plain integer sort, several times faster than comparing through the keys.
   keys_.resize(n);
   order_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) keys_[i] = key_of(ix_of(g.x[i]), iy_of(g.y[i]), iz_of(g.z[i]));
-  std::iota(order_.begin(), order_.end(), 0u);
-  std::sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
-    return keys_[a] != keys_[b] ? keys_[a] < keys_[b] : a < b;
-  });
+  std::uint64_t key_max = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    keys_[i] = key_of(ix_of(g.x[i]), iy_of(g.y[i]), iz_of(g.z[i]));
+    key_max = std::max(key_max, keys_[i]);
+  }
+  if (key_max < (std::uint64_t{1} << 32)) {
+    std::vector<std::uint64_t> packed(n);
+    for (std::size_t i = 0; i < n; ++i) packed[i] = keys_[i] << 32 | i;
+    std::sort(packed.begin(), packed.end());
+    for (std::size_t k = 0; k < n; ++k) order_[k] = static_cast<std::uint32_t>(packed[k]);
+  } else {
+    std::iota(order_.begin(), order_.end(), 0u);
+    std::sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
+      return keys_[a] != keys_[b] ? keys_[a] < keys_[b] : a < b;
+    });
+  }
   cell_keys_.clear();
   cell_start_.clear();
   for (std::size_t k = 0; k < n; ++k) {
@@ -51,46 +64,72 @@ void NeighborList::build(const GrainArrays& g) {
   }
   cell_start_.push_back(static_cast<std::uint32_t>(n));
 
-  // Distinct neighbour columns in x and rows in y (fewer than three cells must not be visited twice).
+  // Each pair of cells once: a cell meets the cells of larger key, which are in its own layer
+  // (z) or the next one. The two layers are looked up in dense (x, y) grids of cell numbers,
+  // O(1) per neighbour and memory of one layer whatever the height grains fly to.
+  const std::size_t layer_size = static_cast<std::size_t>(nx * ny);
+  layer_grid_[0].assign(layer_size, kNoCell);
+  layer_grid_[1].assign(layer_size, kNoCell);
   pairs_.clear();
   pairs_.reserve(partners_.capacity() + partners_.capacity() / 8);  // about the last list's size
   const std::size_t cells = cell_keys_.size();
-  for (std::size_t c = 0; c < cells; ++c) {
-    const std::uint64_t key = cell_keys_[c];
-    const std::int64_t ix = static_cast<std::int64_t>(key % nx);
-    const std::int64_t iy = static_cast<std::int64_t>((key / nx) % ny);
-    const std::int64_t iz = static_cast<std::int64_t>(key / (nx * ny));
-    std::int64_t xs[3], ys[3];
-    int count_x = 0, count_y = 0;
-    for (int d = -1; d <= 1; ++d) {
-      const std::int64_t jx = (ix + d + nx) % nx;
-      if (std::find(xs, xs + count_x, jx) == xs + count_x) xs[count_x++] = jx;
-      const std::int64_t jy = iy + d;
-      if (jy >= 0 && jy < ny) ys[count_y++] = jy;
+  auto layer_of = [&](std::size_t c) { return static_cast<std::int64_t>(cell_keys_[c] / layer_size); };
+  auto fill = [&](std::vector<std::uint32_t>& grid, std::size_t from, std::size_t to, std::uint32_t value_or_clear) {
+    for (std::size_t c = from; c < to; ++c)
+      grid[cell_keys_[c] % layer_size] = value_or_clear == kNoCell ? kNoCell : static_cast<std::uint32_t>(c);
+  };
+  auto test_cells = [&](std::size_t c, std::size_t d) {
+    for (std::uint32_t p = cell_start_[c]; p < cell_start_[c + 1]; ++p) {
+      const std::uint32_t i = order_[p];
+      const double xi = g.x[i], yi = g.y[i], zi = g.z[i], ri = g.radius[i] + skin_;
+      for (std::uint32_t q = (d == c ? p + 1 : cell_start_[d]); q < cell_start_[d + 1]; ++q) {
+        const std::uint32_t j = order_[q];
+        double dx = xi - g.x[j];
+        // Both in [0, L): the nearest image is at most one period away.
+        dx += dx > 0.5 * length_ ? -length_ : (dx < -0.5 * length_ ? length_ : 0.0);
+        const double dy = yi - g.y[j], dz = zi - g.z[j];
+        const double reach = ri + g.radius[j];
+        if (dx * dx + dy * dy + dz * dz < reach * reach)
+          pairs_.emplace_back(std::min(i, j), std::max(i, j));
+      }
     }
-    for (std::int64_t jz = iz - 1; jz <= iz + 1; ++jz) {
-      if (jz < 0) continue;
-      for (int a = 0; a < count_y; ++a)
-        for (int b = 0; b < count_x; ++b) {
-          const std::uint64_t other = key_of(xs[b], ys[a], jz);
-          if (other < key) continue;  // each pair of cells once
-          const auto it = std::lower_bound(cell_keys_.begin(), cell_keys_.end(), other);
-          if (it == cell_keys_.end() || *it != other) continue;
-          const std::size_t d = static_cast<std::size_t>(it - cell_keys_.begin());
-          for (std::uint32_t p = cell_start_[c]; p < cell_start_[c + 1]; ++p) {
-            const std::uint32_t i = order_[p];
-            for (std::uint32_t q = (d == c ? p + 1 : cell_start_[d]); q < cell_start_[d + 1]; ++q) {
-              const std::uint32_t j = order_[q];
-              double dx = g.x[i] - g.x[j];
-              dx -= length_ * std::round(dx / length_);
-              const double dy = g.y[i] - g.y[j], dz = g.z[i] - g.z[j];
-              const double reach = g.radius[i] + g.radius[j] + skin_;
-              if (dx * dx + dy * dy + dz * dz < reach * reach)
-                pairs_.emplace_back(std::min(i, j), std::max(i, j));
-            }
+  };
+  std::size_t layer_begin = 0;
+  while (layer_begin < cells) {
+    const std::int64_t iz = layer_of(layer_begin);
+    std::size_t layer_end = layer_begin;
+    while (layer_end < cells && layer_of(layer_end) == iz) ++layer_end;
+    std::size_t next_end = layer_end;
+    while (next_end < cells && layer_of(next_end) == iz + 1) ++next_end;
+    fill(layer_grid_[0], layer_begin, layer_end, 0);
+    fill(layer_grid_[1], layer_end, next_end, 0);
+    for (std::size_t c = layer_begin; c < layer_end; ++c) {
+      const std::uint64_t key = cell_keys_[c];
+      const std::int64_t ix = static_cast<std::int64_t>(key % nx);
+      const std::int64_t iy = static_cast<std::int64_t>((key / nx) % ny);
+      // Distinct neighbour columns in x and rows in y (with fewer than three cells across, a
+      // cell must not be visited twice).
+      std::int64_t cx3[3], cy3[3];
+      int ncx = 0, ncy = 0;
+      for (int d = -1; d <= 1; ++d) {
+        const std::int64_t jx = (ix + d + nx) % nx;
+        if (std::find(cx3, cx3 + ncx, jx) == cx3 + ncx) cx3[ncx++] = jx;
+        const std::int64_t jy = iy + d;
+        if (jy >= 0 && jy < ny) cy3[ncy++] = jy;
+      }
+      for (int layer = 0; layer < 2; ++layer) {
+        const std::vector<std::uint32_t>& grid = layer_grid_[layer];
+        for (int a = 0; a < ncy; ++a)
+          for (int b = 0; b < ncx; ++b) {
+            const std::uint32_t d = grid[static_cast<std::size_t>(cy3[a] * nx + cx3[b])];
+            if (d == kNoCell || (layer == 0 && d < c)) continue;  // each pair of cells once
+            test_cells(c, d);
           }
-        }
+      }
     }
+    fill(layer_grid_[0], layer_begin, layer_end, kNoCell);
+    fill(layer_grid_[1], layer_end, next_end, kNoCell);
+    layer_begin = layer_end;
   }
 
   // Rows by the lower index, partners sorted: a counting sort, then each row sorted.
@@ -110,7 +149,8 @@ void NeighborList::build(const GrainArrays& g) {
 
   // The scratch of a build is half the list's memory again: give it back (a rebuild every few
   // dozen steps reallocates it at a cost the build itself dwarfs).
-  for (auto* v : {&order_, &row_count_, &cell_start_}) std::vector<std::uint32_t>().swap(*v);
+  for (auto* v : {&order_, &row_count_, &cell_start_, &layer_grid_[0], &layer_grid_[1]})
+    std::vector<std::uint32_t>().swap(*v);
   for (auto* v : {&keys_, &cell_keys_}) std::vector<std::uint64_t>().swap(*v);
   decltype(pairs_)().swap(pairs_);
 
@@ -131,7 +171,8 @@ std::size_t NeighborList::bytes() const {
     ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
   };
   add(offsets_, partners_, pair_rows_, previous_offsets_, previous_partners_, x_at_build_, y_at_build_,
-      z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, pairs_, near_wall_[0],
+      z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, pairs_, layer_grid_[0],
+      layer_grid_[1], near_wall_[0],
       near_wall_[1], near_wall_[2]);
   return bytes;
 }

@@ -65,6 +65,9 @@ class NeighborList {
   std::vector<std::uint32_t> order_, cell_start_, row_count_;
   std::vector<std::uint64_t> cell_keys_;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs_;
+  // Cell numbers of one z layer and of the next, by column (x, y); kNoCell where empty.
+  static constexpr std::uint32_t kNoCell = UINT32_MAX;
+  std::vector<std::uint32_t> layer_grid_[2];
   std::vector<std::uint32_t> near_wall_[3];
 };
 
