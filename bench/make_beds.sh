@@ -13,6 +13,12 @@
 # zeroed. The settling dt (default 2e-4, t_c/25) only makes the bed; the benchmark runs use the
 # case's dt.
 #
+# w68_h8 is not settled but made from the W = 34 bed (made first if missing): two copies side
+# by side, the second shifted by 34 D in y, re-sorted in cell order. Settling 20,779 grains
+# takes more than 20 minutes on a loaded two-core machine, and a throughput benchmark needs
+# a dense bed at rest with the study's packing, which the copies are (the plane y = 34 keeps
+# the wall-side layering of both halves; 20,780 grains, one more than the case's holdup).
+#
 # <study case>_flow (e.g. w34_h4_theta50_flow): a fast, dilute state, <study case>_flow.txt.
 # The study case examples/study/<study case>.toml run by `demctl run` (BUILD_DIR/client/demctl,
 # one thread, its seed) from its loose layer for T time units (--flow-time, default 100) at
@@ -86,6 +92,27 @@ for s in $scenes; do
   fi
   bed="$out/${s}_settled.txt"
   if [[ -s $bed ]]; then echo "kept $bed"; continue; fi
+  if [[ $s == w68_h8 ]]; then
+    [[ -s $out/w34_h8_settled.txt ]] || "${BASH_SOURCE[0]}" "$build" "$out" --dt "$dt" --scenes w34_h8
+    "$py" - "$out/w34_h8_settled.txt" "$bed.tmp" <<'PY'
+import sys
+import numpy as np
+rows = [l.split() for l in open(sys.argv[1]) if l.strip() and not l.startswith('#')]
+g = np.array(rows, dtype=float)
+second = g.copy()
+second[:, 1] += 34.0
+g = np.vstack([g, second])
+cell = 1.2  # cell order (z-major), as --write-settled writes beds
+order = np.lexsort((g[:, 0], np.floor(g[:, 1] / cell), np.floor(g[:, 2] / cell)))
+with open(sys.argv[2], "w") as out:
+    out.write("# W = 68 bed: two copies of %s side by side (y and y + 34)\n" % sys.argv[1])
+    for r in g[order]:
+        out.write(" ".join(repr(float(v)) for v in r) + "\n")
+PY
+    mv "$bed.tmp" "$bed"
+    echo "made $bed ($(grep -vc '^#' "$bed") grains)"
+    continue
+  fi
   [[ -x $bench ]] || { echo "no $bench: ninja -C $build dem-bench" >&2; exit 66; }
   case_file="$root/examples/study/${s}_theta30.toml"
   [[ -f $case_file ]] || case_file="$root/bench/scenes/${s}_theta30.toml"
