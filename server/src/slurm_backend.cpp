@@ -207,7 +207,13 @@ class SlurmRun {
   // the first one reports the run started (before it reaches a watcher).
   void pump() {
     const auto started = [this] {
-      if (!started_) report(reported_, true);
+      if (started_) return;
+      // The worker runs, whatever Slurm answered at the last poll (a short job can start and
+      // report between two polls): RUNNING, which Slurm's next answer refines.
+      SlurmJob running;
+      running.known = true;
+      running.state = "RUNNING";
+      report(describe(running), true);
     };
     events_.poll(
         [&](const dem::Sample& s) {
