@@ -154,8 +154,9 @@ void NeighborList::build(const GrainArrays& g) {
   for (auto* v : {&keys_, &cell_keys_}) std::vector<std::uint64_t>().swap(*v);
   decltype(pairs_)().swap(pairs_);
 
-  // A grain moves less than half the skin before the next build: farther than R + skin/2 from
-  // a wall now, it cannot touch it before then. The margin is a whole skin.
+  // A grain moves less than half the skin along y and z before the next build (the common
+  // translation the rebuild test allows is along x, parallel to the walls): farther than
+  // R + skin/2 from a wall now, it cannot touch it before then. The margin is a whole skin.
   for (auto& near : near_wall_) near.clear();
   for (std::uint32_t i = 0; i < n; ++i) {
     const double reach = g.radius[i] + skin_;

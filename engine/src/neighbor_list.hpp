@@ -23,8 +23,9 @@ class NeighborList {
   // relies on getting the same list as the run that saved it (checkpoint.hpp).
   void build(const GrainArrays& g);
 
-  // Positions at the last build: once some grain has moved more than half the skin from its
-  // own, a pair outside the list may touch (the simulation measures that in its drift).
+  // Positions at the last build: once some grain is more than half the skin from where a
+  // common translation along x would have taken it, a pair outside the list may touch (the
+  // simulation measures that in its drift).
   std::span<const double> x_at_build() const { return x_at_build_; }
   std::span<const double> y_at_build() const { return y_at_build_; }
   std::span<const double> z_at_build() const { return z_at_build_; }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <span>
 #include <sstream>
@@ -655,7 +656,10 @@ void Simulation::step(std::uint64_t count) {
     double normal_work[2] = {0, 0}, tangential_work[2] = {0, 0};  // of each half kick
     double check = 0;  // sum of the velocities and spins after the first half kick of the pass
     double momentum_x = 0, momentum_y = 0, momentum_z = 0;  // after the drift, m sqrt(gD)
-    double displacement2 = 0;  // largest squared distance from the positions at the last build
+    // Displacements from the positions at the last build, D: the extremes of the x components
+    // and the largest squared (y, z) part.
+    double dx_min = std::numeric_limits<double>::infinity();
+    double dx_max = -std::numeric_limits<double>::infinity(), dyz2_max = 0;
     int escaped = 0;
   };
   std::vector<Partial> partial(threads);
@@ -696,14 +700,16 @@ void Simulation::step(std::uint64_t count) {
     const double h = half, step_dt = dt, period = length, half_period = half_length, gap = width;
     const bool has_base = base, has_sides = side_walls;
     LaneSums normal_work[2], tangential_work[2], px, py, pz;
-    double check = 0, d2max = 0;
+    double check = 0, dx_min = std::numeric_limits<double>::infinity(),
+           dx_max = -std::numeric_limits<double>::infinity(), dyz2_max = 0;
     int escaped = 0;
     constexpr std::size_t kBlock = 64;
     for (std::size_t b0 = first; b0 < end; b0 += kBlock) {
       const std::size_t size = std::min(kBlock, end - b0);
       // Per grain of the block: the works of each half kick, the momentum after the drift.
       alignas(64) double wn[2][kBlock], wt[2][kBlock], mx[kBlock], my[kBlock], mz[kBlock];
-#pragma omp simd reduction(+ : check) reduction(max : d2max) reduction(| : escaped)
+#pragma omp simd reduction(+ : check) reduction(min : dx_min) reduction(max : dx_max, dyz2_max) \
+    reduction(| : escaped)
       for (std::size_t q = 0; q < size; ++q) {
         const std::size_t i = b0 + q;
         const double* const load = loads + i * kLoad;
@@ -747,7 +753,8 @@ void Simulation::step(std::uint64_t count) {
           double dx = xn - x_built[i];
           dx += dx > half_period ? -period : (dx < -half_period ? period : 0.0);
           const double dy = yn - y_built[i], dz = zn - z_built[i];
-          d2max = std::max(d2max, dx * dx + dy * dy + dz * dz);
+          dx_min = std::min(dx_min, dx), dx_max = std::max(dx_max, dx);
+          dyz2_max = std::max(dyz2_max, dy * dy + dz * dz);
         }
       }
       for (int kick = 0; kick < kKicks; ++kick) {
@@ -758,7 +765,7 @@ void Simulation::step(std::uint64_t count) {
     }
     p = Partial{{normal_work[0].total(), normal_work[1].total()},
                 {tangential_work[0].total(), tangential_work[1].total()},
-                check, px.total(), py.total(), pz.total(), d2max, escaped};
+                check, px.total(), py.total(), pz.total(), dx_min, dx_max, dyz2_max, escaped};
   };
   auto pass = [&]<int kKicks, bool kDrift>() {
     if (rotation)
@@ -778,7 +785,8 @@ void Simulation::step(std::uint64_t count) {
       total.check += p.check;
       total.momentum_x += p.momentum_x, total.momentum_y += p.momentum_y;
       total.momentum_z += p.momentum_z;
-      total.displacement2 = std::max(total.displacement2, p.displacement2);
+      total.dx_min = std::min(total.dx_min, p.dx_min), total.dx_max = std::max(total.dx_max, p.dx_max);
+      total.dyz2_max = std::max(total.dyz2_max, p.dyz2_max);
       total.escaped |= p.escaped;
     }
     for (int kick = 0; kick < kKicks; ++kick) {
@@ -835,8 +843,16 @@ void Simulation::step(std::uint64_t count) {
     ++step_;
     if (moved.escaped) report_escape();
 
-    // Once some grain has moved more than half the skin, a pair outside the list may touch.
-    if (moved.displacement2 > rebuild_distance2 || m.neighbors.builds() == 0) {
+    // The list stays valid while every grain is within half the skin of where a common
+    // translation u along x would have taken it: then no pair's separation has changed by more
+    // than the skin, and no grain's distance to a wall (normals along y and z) by more than half
+    // of it. u is taken mid-way between the extreme x displacements, so a flow sliding down the
+    // period as a block (fast, dilute flows move mostly so) rebuilds only for what it shears or
+    // spreads. A grain's own displacement is bounded by (dx_max - dx_min)^2 / 4 + dyz2_max.
+    // Displacements are taken to the nearest image: once u passes L/2 some grains wrap to -L/2
+    // and the spread forces a build, so the bound never holds by accident.
+    const double spread = n == 0 ? 0.0 : 0.5 * (moved.dx_max - moved.dx_min);
+    if (spread * spread + moved.dyz2_max > rebuild_distance2 || m.neighbors.builds() == 0) {
       m.neighbors.build(g);
       carry_contact_history();
       m.neighbors.release_previous();

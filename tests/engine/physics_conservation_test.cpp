@@ -251,7 +251,7 @@ TEST(Reproducibility, RandomStartIsReproducibleFromTheSeed) {
 // one, provided the springs of the lasting contacts are carried across each rebuild.
 TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
   Scene small = flowing_bed_scene(), large = flowing_bed_scene();
-  small.neighbor_skin = 0.005;
+  small.neighbor_skin = 0.002;
   large.neighbor_skin = 0.4;
   Simulation a(small), b(large);
   a.step(4000);
@@ -262,6 +262,25 @@ TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
   EXPECT_LT(b.neighbor_rebuilds(), a.neighbor_rebuilds());
   EXPECT_TRUE(bitwise_equal(a.grain_states(), b.grain_states()));
   EXPECT_EQ(a.energy().dissipated_sliding, b.energy().dissipated_sliding);
+}
+
+TEST(NeighbourList, BlockTranslationAlongThePeriodNeedsNoRebuild) {
+  // Grains moving together along x keep every separation and every distance to the walls
+  // (normals y and z): the list built at the start stays exact however far they go. A test on
+  // each grain's own displacement would rebuild every skin/2 = 0.1 D, 60 times over these 6 D.
+  test::Bed bed = test::fcc_bed(10, 4, 3, 0.0, 3);
+  Scene s = test::empty_scene(bed.length, bed.width);
+  s.base = true;
+  s.side_walls = true;
+  s.dt = 1e-4;
+  for (GrainInit& g : bed.grains) g.velocity = Vec3(3, 0, 0);  // D / sqrt(D/g)
+  s.initial_grains = bed.grains;
+  ASSERT_GT(bed.length / 2, 6.5) << "the translation must stay within half a period";
+  Simulation sim(s);
+  sim.step(20000);  // 2 time units, 6 D
+  test::report("neighbour_list_builds", static_cast<double>(sim.neighbor_rebuilds()));
+  EXPECT_EQ(sim.neighbor_rebuilds(), 1u);
+  EXPECT_NEAR(sim.sample().mean_velocity.x(), 3.0, 1e-12);
 }
 
 // ---- Energy audit of a dense flowing case -------------------------------------------------
