@@ -75,7 +75,7 @@ grpc::Status DemServiceImpl::SubmitJob(grpc::ServerContext* context,
                                        dem::v1::Job* job) {
   if (grpc::Status denied = authorize(context); !denied.ok()) return denied;
   return guarded([&] {
-    *job = jobs_.submit(request->case_(), request->request_id());
+    *job = jobs_.submit(request->case_(), request->request_id(), request->retry_failed());
     return grpc::Status::OK;
   });
 }

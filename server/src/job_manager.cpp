@@ -1,5 +1,6 @@
 #include "dem/service/job_manager.hpp"
 
+#include <algorithm>
 #include <array>
 #include <fstream>
 #include <system_error>
@@ -165,7 +166,8 @@ void JobManager::change_state(Record& r, JobState state, const std::string& erro
   publish(r, std::move(event));
 }
 
-Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id) {
+Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id,
+                       bool retry_failed) {
   dem::Scene scene;
   try {
     scene = scene_from_case(c, options_.limits);
@@ -177,9 +179,19 @@ Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id) {
     std::lock_guard lock(mutex_);
     if (stopping_)
       throw ServiceError(ServiceError::Code::kFailedPrecondition, "the server is shutting down");
+    // The job this submission repeats, if it is a retry of an ended, unsuccessful one.
+    const Record* previous = nullptr;
     if (!request_id.empty()) {
       const auto known = by_request_id_.find(request_id);
-      if (known != by_request_id_.end()) return jobs_.at(known->second)->job;
+      if (known != by_request_id_.end()) {
+        const Record& r = *jobs_.at(known->second);
+        const JobState state = r.job.state();
+        // Only an attempt that can no longer succeed is repeated: a queued, running or
+        // succeeded job is the answer to every copy of the request, retry or not.
+        if (!retry_failed || (state != dem::v1::FAILED && state != dem::v1::CANCELLED))
+          return r.job;
+        previous = &r;
+      }
     }
     if (options_.max_queued > 0) {
       std::size_t queued = 0;
@@ -207,10 +219,22 @@ Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id) {
     record->result = folder / "result.h5";
     record->checkpoint = folder / "checkpoint.h5";
     record->job.set_state(dem::v1::QUEUED);
-    store_->insert(record->job, request_id);
+    if (previous) {
+      // Jobs made before attempts were counted say 0: they were the first.
+      record->job.set_attempt(std::max(previous->job.attempt(), 1u) + 1);
+      record->job.set_retry_of(previous->job.name());
+      store_->insert_retry(previous->job.name(), record->job, request_id);
+      spdlog::info("{}: attempt {} of request id {}, retrying {} ({}{}{})", name,
+                   record->job.attempt(), request_id, previous->job.name(),
+                   dem::v1::JobState_Name(previous->job.state()),
+                   previous->job.error().empty() ? "" : ": ", previous->job.error());
+    } else {
+      record->job.set_attempt(1);
+      store_->insert(record->job, request_id);
+    }
     jobs_.emplace(name, record);
     order_.push_back(name);
-    if (!request_id.empty()) by_request_id_.emplace(request_id, name);
+    if (!request_id.empty()) by_request_id_[request_id] = name;
     change_state(*record, dem::v1::QUEUED);
   }
   executor_->post(job_id(record->job.name()),

@@ -115,6 +115,26 @@ void JobStore::insert(const dem::v1::Job& job, const std::string& request_id) {
   s.run(path_);
 }
 
+void JobStore::insert_retry(const std::string& previous, const dem::v1::Job& job,
+                            const std::string& request_id) {
+  exec("BEGIN IMMEDIATE");
+  try {
+    Statement release(db_, "UPDATE jobs SET request_id = NULL WHERE name = ? AND request_id = ?",
+                      path_);
+    release.bind(1, previous);
+    release.bind(2, request_id);
+    release.run(path_);
+    if (sqlite3_changes(db_) != 1)
+      throw JobStoreError("job store " + path_.string() + ": request id " + request_id +
+                          " is not held by " + previous + "; not retried");
+    insert(job, request_id);
+    exec("COMMIT");
+  } catch (...) {
+    exec("ROLLBACK");
+    throw;
+  }
+}
+
 void JobStore::update(const dem::v1::Job& job) {
   Statement s(db_, "UPDATE jobs SET state = ?, executor_state = ?, job = ? WHERE name = ?",
               path_);

@@ -18,9 +18,10 @@ add_dependencies(server_integration_tests demd demctl)
 gtest_discover_tests(server_integration_tests PROPERTIES LABELS integration TIMEOUT 300)
 
 # The job manager and executor without the network; the job store's schema (sqlite3 itself
-# writes a store of an older schema) and the Slurm worker's events file without a cluster.
+# writes a store of an older schema), retries of failed jobs, and the Slurm worker's events
+# file without a cluster.
 find_package(SQLite3 REQUIRED)
-add_executable(service_unit_tests executor_test.cpp executor_state_test.cpp)
+add_executable(service_unit_tests executor_test.cpp executor_state_test.cpp retry_test.cpp)
 target_link_libraries(service_unit_tests PRIVATE dem_service SQLite::SQLite3 GTest::gtest_main)
 target_compile_definitions(service_unit_tests PRIVATE
   EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")

@@ -60,8 +60,11 @@ class JobManager {
   JobManager& operator=(const JobManager&) = delete;
 
   // Validates the case (ServiceError kInvalidArgument naming the field) and queues it. The
-  // same non-empty request id gives the same job.
-  dem::v1::Job submit(const dem::v1::Case& c, const std::string& request_id = {});
+  // same non-empty request id gives the same job, unless `retry_failed` and that job ended
+  // FAILED or CANCELLED: then this case is queued as the request id's next attempt (attempt,
+  // retry_of), and the earlier job stays as it ended, under its own name.
+  dem::v1::Job submit(const dem::v1::Case& c, const std::string& request_id = {},
+                      bool retry_failed = false);
   dem::v1::Job get(std::string_view name) const;  // kNotFound
   // Jobs in order of submission, from after `page_token` (a job name), at most page_size.
   std::vector<dem::v1::Job> list(std::size_t page_size, std::string_view page_token,

@@ -42,6 +42,11 @@ class JobStore {
   std::uint64_t incarnation() const { return incarnation_; }
 
   void insert(const dem::v1::Job& job, const std::string& request_id);
+  // A new attempt of the request id that `previous` (an ended job) holds: in one transaction
+  // the id moves from `previous` to `job`, so that after a crash the id names exactly one of
+  // them (the column is UNIQUE).
+  void insert_retry(const std::string& previous, const dem::v1::Job& job,
+                    const std::string& request_id);
   void update(const dem::v1::Job& job);
   // Every job, in order of submission.
   std::vector<StoredJob> load() const;
