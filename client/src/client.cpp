@@ -75,10 +75,12 @@ std::shared_ptr<grpc::ChannelCredentials> credentials(const Connection& c) {
   return grpc::SslCredentials(ssl);
 }
 
-dem::v1::Job submit(Session& s, const dem::v1::Case& c, const std::string& request_id) {
+dem::v1::Job submit(Session& s, const dem::v1::Case& c, const std::string& request_id,
+                    bool retry_failed) {
   dem::v1::SubmitJobRequest request;
   *request.mutable_case_() = c;
   request.set_request_id(request_id);
+  request.set_retry_failed(retry_failed);
   dem::v1::Job job;
   grpc::ClientContext context;
   s.prepare(context);
@@ -168,6 +170,8 @@ void print_job(const Session& s, const dem::v1::Job& job) {
               dem::v1::JobState_Name(job.state()).c_str(),
               static_cast<unsigned long long>(job.grain_count()));
   if (job.case_().has_name()) std::printf("  case: %s\n", job.case_().name().c_str());
+  if (job.attempt() > 1)
+    std::printf("  attempt: %u (retry of %s)\n", job.attempt(), job.retry_of().c_str());
   if (!job.executor().empty()) {
     // "slurm job 42: PENDING (Resources)": where it runs, and the executor's own state.
     std::printf("  executor: %s", job.executor().c_str());

@@ -54,7 +54,9 @@ dem::v1::Case load_case(const std::string& path);
 std::shared_ptr<grpc::ChannelCredentials> credentials(const Connection& c);
 Session connect(const Connection& c, bool json);
 
-dem::v1::Job submit(Session& s, const dem::v1::Case& c, const std::string& request_id);
+// retry_failed: a request id whose job ended FAILED or CANCELLED gets a new attempt.
+dem::v1::Job submit(Session& s, const dem::v1::Case& c, const std::string& request_id,
+                    bool retry_failed = false);
 // Follows a job to its end, showing its progress; returns its last snapshot.
 dem::v1::Job watch(Session& s, const std::string& name, std::uint64_t after = 0);
 // Downloads a result into `output` (through output.partial, resumed if interrupted, checked

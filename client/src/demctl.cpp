@@ -146,6 +146,11 @@ int main(int argc, char** argv) {
   submit_cmd->add_flag("--watch", follow, "follow the job until it ends");
   submit_cmd->add_option("--request-id", request_id,
                          "idempotency key: the same id submitted twice gives the same job");
+  bool retry_failed = false;
+  submit_cmd->add_flag("--retry-failed", retry_failed,
+                       "with --request-id: if its job ended FAILED or CANCELLED, run the case "
+                       "again as a new attempt under the same id (a queued, running or "
+                       "succeeded job is returned as it is)");
 
   CLI::App* watch_cmd = app.add_subcommand("watch", "follow a job until it ends");
   watch_cmd->add_option("JOB", job, "job name (jobs/ID or ID)")->required();
@@ -166,6 +171,36 @@ int main(int argc, char** argv) {
   sweep_cmd->add_option("-o,--out", sweep_options.out, "folder for results and summary.csv")
       ->required();
   sweep_cmd->add_flag("--dry-run", sweep_options.dry_run, "list the cases, submit nothing");
+  sweep_cmd->add_flag("--no-wait", sweep_options.no_wait,
+                      "submit (again: the same jobs), fetch the cases that have ended, write "
+                      "summary.csv of every case so far (state and end say which ended) and "
+                      "return without waiting for the others");
+  sweep_cmd->add_flag("--retry-failed", sweep_options.retry_failed,
+                      "run the cases whose jobs ended FAILED or CANCELLED again, as new "
+                      "attempts under the same request ids (others are kept)");
+  sweep_cmd->footer(
+      "Each case's request id is a digest of the case, so running the same sweep again finds "
+      "the same jobs and fetches nothing twice. summary.csv (and summary.json) has a row per "
+      "case, rewritten each time a case ends: name, job, state, end (steady: the steady "
+      "criterion was met and the averaging window completed; max_duration: run.duration came "
+      "first; duration: stop = \"duration\"; failed, cancelled; queued, running: not ended), "
+      "the case's width, length, holdup, inclination_deg, and every /summary attribute of its "
+      "result. Exit: 0 every case (ended so far, with --no-wait) SUCCEEDED, 1 some ended "
+      "FAILED or CANCELLED.");
+  SummarizeOptions summarize_options;
+  CLI::App* summarize_cmd = app.add_subcommand(
+      "summarize", "write summary.csv of a sweep's folder as it is now: fetch the cases that "
+                   "have ended, list the others; waits for nothing");
+  summarize_cmd->add_option("FOLDER", summarize_options.folder,
+                            "a demctl sweep -o folder (its jobs.csv names the cases' jobs; "
+                            "results already there are used, not fetched again)")
+      ->required();
+  summarize_cmd->add_option("-o,--out", summarize_options.out,
+                            "write summary.csv, summary.json and fetched results here instead "
+                            "(FOLDER is then only read)");
+  summarize_cmd->footer("The columns are those of demctl sweep (see demctl sweep --help). "
+                        "Exit: 0 every ended case SUCCEEDED, 1 some ended FAILED or CANCELLED, "
+                        "66 no FOLDER/jobs.csv, 65 a malformed jobs.csv line.");
   PlotOptions plot_options;
   CLI::App* plot_cmd = app.add_subcommand(
       "plot", "PNG figures of result files (V(t) with its fit, profiles, maps) or of a sweep "
@@ -200,7 +235,15 @@ int main(int argc, char** argv) {
     if (*state_cmd) return write_final_state(state_source, output, state_initial);
     Session s = connect(connection, json);
     if (*submit_cmd) {
-      const dem::v1::Job j = submit(s, load_case(case_path), request_id);
+      if (retry_failed && request_id.empty())
+        throw CommandError{kExitUsage, "--retry-failed needs --request-id (the id whose "
+                                       "failed job to run again)"};
+      const dem::v1::Job j = submit(s, load_case(case_path), request_id, retry_failed);
+      if (retry_failed && (j.state() == dem::v1::FAILED || j.state() == dem::v1::CANCELLED))
+        throw CommandError{kExitSoftware,
+                           "the server returned " + dem::v1::JobState_Name(j.state()) + " " +
+                               j.name() + " again instead of a new attempt; does it predate "
+                               "retries (SubmitJobRequest.retry_failed)?"};
       if (!follow) {
         if (s.mode == demctl::OutputMode::kJson)
           print_job(s, j);
@@ -229,6 +272,7 @@ int main(int argc, char** argv) {
                  : kExitUnavailable;
     }
     if (*sweep_cmd) return run_sweep(s, sweep_options);
+    if (*summarize_cmd) return run_summarize(s, summarize_options);
     if (*watch_cmd) return exit_code(watch(s, as_job_name(job), after).state());
     if (*get_cmd || *cancel_cmd) {
       dem::v1::Job j;

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include "dem/service/case.hpp"
@@ -88,37 +89,276 @@ std::string csv_field(std::string text) {
   return quoted + "\"";
 }
 
-// Every attribute of /summary, as text.
-std::map<std::string, std::string> read_summary(const fs::path& file) {
-  std::map<std::string, std::string> values;
+// The fields of one CSV line as csv_field writes them (quotes around fields with a comma or a
+// quote, "" inside them for a quote).
+std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> fields(1);
+  bool quoted = false;
+  for (std::size_t k = 0; k < line.size(); ++k) {
+    const char ch = line[k];
+    if (quoted) {
+      if (ch == '"' && k + 1 < line.size() && line[k + 1] == '"') {
+        fields.back() += '"';
+        ++k;
+      } else if (ch == '"') {
+        quoted = false;
+      } else {
+        fields.back() += ch;
+      }
+    } else if (ch == '"') {
+      quoted = true;
+    } else if (ch == ',') {
+      fields.emplace_back();
+    } else if (ch != '\r') {
+      fields.back() += ch;
+    }
+  }
+  return fields;
+}
+
+std::string json_string(const std::string& text) {
+  std::string out = "\"";
+  for (char ch : text) {
+    if (ch == '"' || ch == '\\') {
+      out += '\\';
+      out += ch;
+    } else if (static_cast<unsigned char>(ch) < 0x20) {
+      char escaped[8];
+      std::snprintf(escaped, sizeof escaped, "\\u%04x", static_cast<unsigned char>(ch));
+      out += escaped;
+    } else {
+      out += ch;
+    }
+  }
+  return out + "\"";
+}
+
+std::string attribute_text(const H5::Attribute& a) {
+  if (a.getTypeClass() == H5T_STRING) {
+    std::string text;
+    a.read(a.getStrType(), text);
+    return text;
+  }
+  if (a.getTypeClass() == H5T_FLOAT && a.getSpace().getSimpleExtentNpoints() == 1) {
+    double v = 0;
+    a.read(H5::PredType::NATIVE_DOUBLE, &v);
+    char number[32];
+    std::snprintf(number, sizeof number, "%.10g", v);
+    return number;
+  }
+  if (a.getTypeClass() == H5T_INTEGER && a.getSpace().getSimpleExtentNpoints() == 1) {
+    long long v = 0;
+    a.read(H5::PredType::NATIVE_LLONG, &v);
+    return std::to_string(v);
+  }
+  return {};
+}
+
+// What a result file says of its run: every attribute of /summary, and the root attribute
+// `end` (how the engine's run ended), as text.
+struct ResultAttributes {
+  std::map<std::string, std::string> summary;
+  std::string end;
+};
+
+ResultAttributes read_result(const fs::path& file) {
+  ResultAttributes values;
   try {
     H5::Exception::dontPrint();
     H5::H5File h5(file.string(), H5F_ACC_RDONLY);
+    if (h5.attrExists("end")) values.end = attribute_text(h5.openAttribute("end"));
     if (!h5.nameExists("summary")) return values;
     H5::Group group = h5.openGroup("summary");
     for (int k = 0; k < group.getNumAttrs(); ++k) {
       H5::Attribute a = group.openAttribute(static_cast<unsigned>(k));
-      std::string text;
-      if (a.getTypeClass() == H5T_STRING) {
-        a.read(a.getStrType(), text);
-      } else if (a.getTypeClass() == H5T_FLOAT && a.getSpace().getSimpleExtentNpoints() == 1) {
-        double v = 0;
-        a.read(H5::PredType::NATIVE_DOUBLE, &v);
-        char number[32];
-        std::snprintf(number, sizeof number, "%.10g", v);
-        text = number;
-      } else if (a.getTypeClass() == H5T_INTEGER && a.getSpace().getSimpleExtentNpoints() == 1) {
-        long long v = 0;
-        a.read(H5::PredType::NATIVE_LLONG, &v);
-        text = std::to_string(v);
-      } else {
-        continue;
-      }
-      values[a.getName()] = text;
+      std::string text = attribute_text(a);
+      if (a.getTypeClass() == H5T_STRING || !text.empty()) values.summary[a.getName()] = text;
     }
   } catch (const H5::Exception&) {
   }
   return values;
+}
+
+bool ended(dem::v1::JobState state) {
+  return state == dem::v1::SUCCEEDED || state == dem::v1::FAILED || state == dem::v1::CANCELLED;
+}
+
+// The `end` column: how the run ended, in words a reader of the table can filter on. The
+// job's state decides for runs that did not succeed (a FAILED job's file may predate its
+// failure's cause, a lost worker); a succeeded run's file says which criterion stopped it.
+std::string how_it_ended(const dem::v1::Job& job, const std::string& file_end) {
+  switch (job.state()) {
+    case dem::v1::QUEUED: return "queued";
+    case dem::v1::RUNNING: return "running";
+    case dem::v1::FAILED: return "failed";
+    case dem::v1::CANCELLED: return "cancelled";
+    case dem::v1::SUCCEEDED: break;
+    default: return "unknown";
+  }
+  if (file_end == "steady_window_complete") return "steady";
+  if (file_end == "max_time_before_steady") return "max_duration";
+  if (file_end.empty()) return "no_result_file";
+  return file_end;  // "duration": stop = "duration" ran the time it was given
+}
+
+// One case of a sweep: its name (and the result file's), its job, and the result file once
+// it is here.
+struct Entry {
+  std::string name;
+  dem::v1::Job job;
+  fs::path result;
+};
+
+void refresh(Session& s, dem::v1::Job& job) {
+  dem::v1::GetJobRequest request;
+  request.set_name(job.name());
+  grpc::ClientContext context;
+  s.prepare(context);
+  check(s.stub->GetJob(&context, request, &job), "get " + job.name(), s.server);
+}
+
+bool same_file(const fs::path& file, const std::string& sha256) {
+  std::error_code ec;
+  return !sha256.empty() && fs::is_regular_file(file, ec) &&
+         dem::service::sha256_file(file) == sha256;
+}
+
+// The result of an ended job: the copy in `in` (a sweep's own folder) or `out` if it has the
+// job's SHA-256, else downloaded into `out`. A failed or cancelled job's file (what it computed
+// until it ended) is fetched too, but its absence is no error: it may have ended before
+// writing one.
+void collect(Session& s, Entry& e, const fs::path& in, const fs::path& out) {
+  if (!ended(e.job.state()) || !e.result.empty()) return;
+  const std::string file = e.name + ".h5";
+  for (const fs::path& folder : {in, out}) {
+    if (same_file(folder / file, e.job.result_sha256())) {
+      e.result = folder / file;
+      return;
+    }
+  }
+  if (e.job.result_size() == 0 && e.job.state() != dem::v1::SUCCEEDED) return;
+  try {
+    fetch(s, e.job.name(), out / file);
+    e.result = out / file;
+  } catch (const CommandError& error) {
+    if (e.job.state() == dem::v1::SUCCEEDED) throw;
+    std::fprintf(stderr, "demctl: %s: no result file: %s\n", e.name.c_str(),
+                 error.message.c_str());
+  }
+}
+
+// Writes `text` to `path` through a temporary file and a rename, so that a reader of a table
+// rewritten while a sweep runs never sees half of it.
+void write_atomically(const fs::path& path, const std::string& text) {
+  fs::path partial = path;
+  partial += ".partial";
+  {
+    std::ofstream file(partial, std::ios::binary | std::ios::trunc);
+    file << text;
+    file.close();
+    if (!file) throw CommandError{kExitCantCreate, "cannot write " + partial.string()};
+  }
+  std::error_code ec;
+  fs::rename(partial, path, ec);
+  if (ec) throw CommandError{kExitCantCreate, "cannot write " + path.string() + ": " + ec.message()};
+}
+
+// summary.csv and summary.json: one row per case, ended or not (state and end say which; the
+// result's columns are empty until it has ended), the case's axes and every /summary
+// attribute. Returns the number of cases that ended without succeeding.
+int write_tables(const std::vector<Entry>& entries, const fs::path& out) {
+  std::vector<ResultAttributes> rows;
+  std::set<std::string> keys;
+  for (const Entry& e : entries) {
+    ResultAttributes row = e.result.empty() ? ResultAttributes{} : read_result(e.result);
+    for (const auto& [key, value] : row.summary) keys.insert(key);
+    rows.push_back(std::move(row));
+  }
+  std::ostringstream csv;
+  csv << "name,job,state,end,width,length,holdup,inclination_deg";
+  for (const std::string& key : keys) csv << "," << csv_field(key);
+  csv << "\n";
+  std::ostringstream json;
+  json << "[\n";
+  int failed = 0;
+  for (std::size_t k = 0; k < entries.size(); ++k) {
+    const dem::v1::Job& job = entries[k].job;
+    const dem::v1::Scene& scene = job.case_().scene();
+    const std::string state = dem::v1::JobState_Name(job.state());
+    const std::string end = how_it_ended(job, rows[k].end);
+    failed += ended(job.state()) && job.state() != dem::v1::SUCCEEDED;
+    csv << csv_field(entries[k].name) << "," << job.name() << "," << state << "," << end << ","
+        << scene.width() << "," << scene.length() << "," << scene.holdup() << ","
+        << scene.inclination_deg();
+    for (const std::string& key : keys) {
+      const auto it = rows[k].summary.find(key);
+      csv << "," << (it == rows[k].summary.end() ? "" : csv_field(it->second));
+    }
+    csv << "\n";
+    // The same row as JSON: numbers as numbers where they parse.
+    json << "  {\"name\": " << json_string(entries[k].name) << ", \"job\": "
+         << json_string(job.name()) << ", \"state\": " << json_string(state)
+         << ", \"end\": " << json_string(end) << ", \"width\": " << scene.width()
+         << ", \"length\": " << scene.length() << ", \"holdup\": " << scene.holdup()
+         << ", \"inclination_deg\": " << scene.inclination_deg();
+    for (const auto& [key, value] : rows[k].summary) {
+      char* stop = nullptr;
+      const double number = std::strtod(value.c_str(), &stop);
+      const bool numeric = !value.empty() && stop && *stop == '\0' && std::isfinite(number);
+      json << ", " << json_string(key) << ": " << (numeric ? value : json_string(value));
+    }
+    json << "}" << (k + 1 < entries.size() ? "," : "") << "\n";
+  }
+  json << "]\n";
+  write_atomically(out / "summary.csv", csv.str());
+  write_atomically(out / "summary.json", json.str());
+  return failed;
+}
+
+struct Counts {
+  std::size_t ended = 0, succeeded = 0, running = 0, queued = 0;
+};
+
+Counts count(const std::vector<Entry>& entries) {
+  Counts c;
+  for (const Entry& e : entries) {
+    c.ended += ended(e.job.state());
+    c.succeeded += e.job.state() == dem::v1::SUCCEEDED;
+    c.running += e.job.state() == dem::v1::RUNNING;
+    c.queued += e.job.state() == dem::v1::QUEUED;
+  }
+  return c;
+}
+
+void print_case(const Entry& e) {
+  const dem::v1::Job& j = e.job;
+  std::string attempt;
+  if (j.attempt() > 1) attempt = "  (attempt " + std::to_string(j.attempt()) + ")";
+  std::printf("%-40s %s%s%s%s\n", e.name.c_str(), dem::v1::JobState_Name(j.state()).c_str(),
+              j.error().empty() ? "" : ": ", j.error().c_str(), attempt.c_str());
+}
+
+// The tables of the cases as they are now, without waiting: every ended case fetched (or found
+// in `in`), the others listed with their state. Returns kExitFailed if some case ended
+// without succeeding, else 0.
+int tabulate_now(Session& s, std::vector<Entry>& entries, const fs::path& in,
+                 const fs::path& out, const char* what) {
+  for (Entry& e : entries) {
+    refresh(s, e.job);
+    collect(s, e, in, out);
+    print_case(e);
+  }
+  const int failed = write_tables(entries, out);
+  const Counts c = count(entries);
+  std::printf("%s: %zu/%zu ended (%zu SUCCEEDED, %d not), %zu running, %zu queued; tables of "
+              "every case so far in %s and summary.json%s\n",
+              what, c.ended, entries.size(), c.succeeded, failed, c.running, c.queued,
+              (out / "summary.csv").c_str(),
+              c.ended < entries.size() ? " (run it again for the rest)" : "");
+  if (failed)
+    std::printf("%s: a case that ended FAILED or CANCELLED runs again with "
+                "demctl sweep ... --retry-failed\n", what);
+  return failed ? kExitFailed : 0;
 }
 
 }  // namespace
@@ -167,55 +407,60 @@ int run_sweep(Session& s, const SweepOptions& options) {
   fs::create_directories(options.out, ec);
   if (ec) throw CommandError{kExitCantCreate, "cannot create " + options.out.string()};
 
-  std::vector<dem::v1::Job> jobs;
-  for (const dem::v1::Case& c : cases) jobs.push_back(submit(s, c, "sweep-" + case_digest(c)));
-  {
-    std::ofstream list(options.out / "jobs.csv");
-    list << "name,job\n";
-    for (std::size_t k = 0; k < jobs.size(); ++k)
-      list << csv_field(cases[k].name()) << "," << jobs[k].name() << "\n";
+  std::vector<Entry> entries;
+  for (const dem::v1::Case& c : cases) {
+    Entry e{c.name(), submit(s, c, "sweep-" + case_digest(c), options.retry_failed), {}};
+    if (options.retry_failed &&
+        (e.job.state() == dem::v1::FAILED || e.job.state() == dem::v1::CANCELLED))
+      // A server from before retries ignores the request's retry_failed field.
+      std::fprintf(stderr,
+                   "demctl: %s: the server returned %s %s again instead of a new attempt; "
+                   "does it predate retries (SubmitJobRequest.retry_failed)?\n",
+                   e.name.c_str(), dem::v1::JobState_Name(e.job.state()).c_str(),
+                   e.job.name().c_str());
+    else if (e.job.attempt() > 1 && e.job.state() == dem::v1::QUEUED)
+      std::printf("%-40s attempt %u, retrying %s\n", e.name.c_str(), e.job.attempt(),
+                  e.job.retry_of().c_str());
+    entries.push_back(std::move(e));
   }
-  std::printf("sweep: %zu cases submitted to %s (list in %s)\n", jobs.size(), s.server.c_str(),
-              (options.out / "jobs.csv").c_str());
+  {
+    std::ostringstream list;
+    list << "name,job\n";
+    for (const Entry& e : entries) list << csv_field(e.name) << "," << e.job.name() << "\n";
+    write_atomically(options.out / "jobs.csv", list.str());
+  }
+  std::printf("sweep: %zu cases submitted to %s (list in %s)\n", entries.size(),
+              s.server.c_str(), (options.out / "jobs.csv").c_str());
   std::fflush(stdout);
+  if (options.no_wait) return tabulate_now(s, entries, options.out, options.out, "sweep");
 
   // Follow them all by polling: a sweep is hours long, a few seconds of latency are nothing,
-  // and no stream stays open per job.
+  // and no stream stays open per job. The tables are rewritten each time a case ends, so they
+  // always cover every case ended so far.
   std::set<std::size_t> open;
-  for (std::size_t k = 0; k < jobs.size(); ++k) open.insert(k);
+  for (std::size_t k = 0; k < entries.size(); ++k) open.insert(k);
   std::string last_line;
+  bool first = true;
   while (!open.empty()) {
-    std::size_t running = 0, queued = 0;
+    bool changed = first;
+    first = false;
     for (auto it = open.begin(); it != open.end();) {
-      dem::v1::GetJobRequest request;
-      request.set_name(jobs[*it].name());
-      grpc::ClientContext context;
-      s.prepare(context);
-      check(s.stub->GetJob(&context, request, &jobs[*it]), "get " + jobs[*it].name(), s.server);
-      const dem::v1::Job& j = jobs[*it];
-      const bool ended = j.state() == dem::v1::SUCCEEDED || j.state() == dem::v1::FAILED ||
-                         j.state() == dem::v1::CANCELLED;
-      if (!ended) {
-        running += j.state() == dem::v1::RUNNING;
-        queued += j.state() == dem::v1::QUEUED;
+      Entry& e = entries[*it];
+      refresh(s, e.job);
+      if (!ended(e.job.state())) {
         ++it;
         continue;
       }
-      std::printf("%-40s %s%s%s\n", cases[*it].name().c_str(),
-                  dem::v1::JobState_Name(j.state()).c_str(), j.error().empty() ? "" : ": ",
-                  j.error().c_str());
-      if (j.state() == dem::v1::SUCCEEDED) {
-        const fs::path file = options.out / (cases[*it].name() + ".h5");
-        // A file fetched by an earlier run of the sweep is kept if it is the same bytes.
-        const bool have = fs::exists(file) && !j.result_sha256().empty() &&
-                          dem::service::sha256_file(file) == j.result_sha256();
-        if (!have) fetch(s, j.name(), file);
-      }
+      print_case(e);
+      collect(s, e, options.out, options.out);
+      changed = true;
       it = open.erase(it);
     }
-    const std::string line = std::to_string(jobs.size() - open.size()) + "/" +
-                             std::to_string(jobs.size()) + " ended, " + std::to_string(running) +
-                             " running, " + std::to_string(queued) + " queued";
+    if (changed) write_tables(entries, options.out);
+    const Counts c = count(entries);
+    const std::string line = std::to_string(c.ended) + "/" + std::to_string(entries.size()) +
+                             " ended, " + std::to_string(c.running) + " running, " +
+                             std::to_string(c.queued) + " queued";
     if (line != last_line && !open.empty()) {
       std::printf("sweep: %s\n", line.c_str());
       last_line = line;
@@ -223,59 +468,49 @@ int run_sweep(Session& s, const SweepOptions& options) {
     std::fflush(stdout);
     if (!open.empty()) std::this_thread::sleep_for(std::chrono::seconds(2));
   }
-
-  // The summary: one row per case, the case's axes and every /summary attribute.
-  std::vector<std::map<std::string, std::string>> rows;
-  std::set<std::string> keys;
-  for (std::size_t k = 0; k < jobs.size(); ++k) {
-    std::map<std::string, std::string> row = read_summary(options.out / (cases[k].name() + ".h5"));
-    for (const auto& [key, value] : row) keys.insert(key);
-    rows.push_back(std::move(row));
-  }
-  std::ofstream summary(options.out / "summary.csv");
-  summary << "name,job,state,width,length,holdup,inclination_deg";
-  for (const std::string& key : keys) summary << "," << csv_field(key);
-  summary << "\n";
-  int failed = 0;
-  for (std::size_t k = 0; k < jobs.size(); ++k) {
-    const dem::v1::Case& c = cases[k];
-    failed += jobs[k].state() != dem::v1::SUCCEEDED;
-    summary << csv_field(c.name()) << "," << jobs[k].name() << ","
-            << dem::v1::JobState_Name(jobs[k].state()) << "," << c.scene().width() << ","
-            << c.scene().length() << "," << c.scene().holdup() << ","
-            << c.scene().inclination_deg();
-    for (const std::string& key : keys) {
-      const auto it = rows[k].find(key);
-      summary << "," << (it == rows[k].end() ? "" : csv_field(it->second));
-    }
-    summary << "\n";
-  }
-  // The same table as JSON: a list of objects, numbers as numbers where they parse.
-  std::ofstream json(options.out / "summary.json");
-  json << "[\n";
-  for (std::size_t k = 0; k < jobs.size(); ++k) {
-    const dem::v1::Case& c = cases[k];
-    json << "  {\"name\": \"" << c.name() << "\", \"job\": \"" << jobs[k].name()
-         << "\", \"state\": \"" << dem::v1::JobState_Name(jobs[k].state())
-         << "\", \"width\": " << c.scene().width() << ", \"length\": " << c.scene().length()
-         << ", \"holdup\": " << c.scene().holdup()
-         << ", \"inclination_deg\": " << c.scene().inclination_deg();
-    for (const auto& [key, value] : rows[k]) {
-      char* end = nullptr;
-      const double number = std::strtod(value.c_str(), &end);
-      const bool numeric = !value.empty() && end && *end == '\0' && std::isfinite(number);
-      json << ", \"" << key << "\": ";
-      if (numeric)
-        json << value;
-      else
-        json << "\"" << value << "\"";
-    }
-    json << "}" << (k + 1 < jobs.size() ? "," : "") << "\n";
-  }
-  json << "]\n";
+  const int failed = write_tables(entries, options.out);
   std::printf("sweep: %zu cases, %d not SUCCEEDED; summary in %s and summary.json\n",
-              jobs.size(), failed, (options.out / "summary.csv").c_str());
+              entries.size(), failed, (options.out / "summary.csv").c_str());
   return failed ? kExitFailed : 0;
+}
+
+int run_summarize(Session& s, const SummarizeOptions& options) {
+  const fs::path list_path = options.folder / "jobs.csv";
+  std::ifstream list(list_path);
+  if (!list)
+    throw CommandError{kExitNoInput, "cannot read " + list_path.string() +
+                                         " (the list of cases demctl sweep writes in its -o "
+                                         "folder)"};
+  std::vector<Entry> entries;
+  std::string line;
+  std::getline(list, line);
+  const std::vector<std::string> header = csv_fields(line);
+  if (header.size() < 2 || header[0] != "name" || header[1] != "job")
+    throw CommandError{kExitDataError, list_path.string() + ": line 1 is '" + line +
+                                           "', expected the header 'name,job'"};
+  for (int number = 2; std::getline(list, line); ++number) {
+    if (line.empty() || line == "\r") continue;
+    const std::vector<std::string> fields = csv_fields(line);
+    if (fields.size() < 2 || fields[0].empty() || !fields[1].starts_with("jobs/"))
+      throw CommandError{kExitDataError, list_path.string() + ": line " +
+                                             std::to_string(number) + " is '" + line +
+                                             "', expected NAME,jobs/ID"};
+    // The name becomes a file name in the output folder: refuse one that would leave it.
+    if (fields[0].find('/') != std::string::npos || fields[0] == "." || fields[0] == "..")
+      throw CommandError{kExitDataError, list_path.string() + ": line " +
+                                             std::to_string(number) + ": case name '" +
+                                             fields[0] + "' is not a file name"};
+    dem::v1::Job job;
+    job.set_name(fields[1]);
+    entries.push_back({fields[0], std::move(job), {}});
+  }
+  if (entries.empty())
+    throw CommandError{kExitDataError, list_path.string() + " lists no cases"};
+  const fs::path out = options.out.empty() ? options.folder : options.out;
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) throw CommandError{kExitCantCreate, "cannot create " + out.string()};
+  return tabulate_now(s, entries, options.folder, out, "summarize");
 }
 
 }  // namespace demctl

@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
+#include <thread>
 #include <sstream>
 
 #include "test_server.hpp"
@@ -15,6 +17,44 @@ namespace {
 namespace fs = std::filesystem;
 
 std::string examples(const char* name) { return (fs::path(EXAMPLES_DIR) / name).string(); }
+
+// A CSV file as demctl writes it: rows by their first column, fields by the header's names.
+using Table = std::map<std::string, std::map<std::string, std::string>>;
+std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> fields(1);
+  bool quoted = false;
+  for (std::size_t k = 0; k < line.size(); ++k) {
+    if (quoted && line[k] == '"' && k + 1 < line.size() && line[k + 1] == '"') {
+      fields.back() += '"';
+      ++k;
+    } else if (line[k] == '"') {
+      quoted = !quoted;
+    } else if (line[k] == ',' && !quoted) {
+      fields.emplace_back();
+    } else {
+      fields.back() += line[k];
+    }
+  }
+  return fields;
+}
+Table read_table(const fs::path& path) {
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);
+  const std::vector<std::string> header = csv_fields(line);
+  Table table;
+  while (std::getline(in, line)) {
+    const std::vector<std::string> fields = csv_fields(line);
+    EXPECT_EQ(fields.size(), header.size()) << path << ": " << line;
+    for (std::size_t k = 0; k < fields.size() && k < header.size(); ++k)
+      table[fields[0]][header[k]] = fields[k];
+  }
+  return table;
+}
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
 
 class DemctlTest : public ::testing::Test {
  protected:
@@ -208,6 +248,128 @@ TEST_F(DemctlTest, SweepPlotAndFinalStateMakeEveryTableAndFigure) {
   const ProcessResult restarted =
       run_process({DEMCTL_PATH, "run", restart.string(), "-o", file("restart.h5").string()});
   EXPECT_EQ(restarted.exit_code, 0) << restarted.output;
+}
+
+
+// The `end` column says which runs met the steady criterion: the same until_steady case with a
+// tolerance every window passes (steady after two windows, then a window of averaging) and
+// with one none passes (the maximum time comes first).
+TEST_F(DemctlTest, SummaryEndColumnSaysWhichRunsReachedTheSteadyCriterion) {
+  DemdProcess demd({"--slots", "2"});
+  std::string base = read_text(examples("quick.toml"));
+  base.replace(base.find("[run]\n"), 6,
+               "[run]\nstop = \"until_steady\"\naverage_window = 1\n");
+  base += "\n[observables]\nsteady_window = 1\nsteady_windows = 1\nprofile_interval = 0\n";
+  const fs::path base_file = write("steady.toml", base);
+  const fs::path out = file("sweep");
+  const ProcessResult swept = run_process(
+      {DEMCTL_PATH, "--server", demd.address(), "sweep", base_file.string(), "--set",
+       "observables.steady_tolerance=1,0.000001", "-o", out.string()});
+  ASSERT_EQ(swept.exit_code, 0) << swept.output;
+  const Table table = read_table(out / "summary.csv");
+  ASSERT_EQ(table.size(), 2u) << read_text(out / "summary.csv");
+  const auto& met = table.at("quick_steady_tolerance1");
+  const auto& not_met = table.at("quick_steady_tolerance0.000001");
+  EXPECT_EQ(met.at("end"), "steady");
+  EXPECT_EQ(met.at("steady"), "1");
+  EXPECT_LT(std::stod(met.at("window_end")), 5) << "stopped before the maximum time";
+  EXPECT_EQ(not_met.at("end"), "max_duration");
+  EXPECT_EQ(not_met.at("steady"), "0");
+  const std::string json = read_text(out / "summary.json");
+  EXPECT_NE(json.find("\"end\": \"steady\""), std::string::npos) << json;
+  EXPECT_NE(json.find("\"end\": \"max_duration\""), std::string::npos) << json;
+}
+
+// While a sweep runs: --no-wait and summarize tabulate the cases that have ended without
+// waiting for the others; a cancelled case is kept until --retry-failed runs it again.
+TEST_F(DemctlTest, SweepNoWaitSummarizeAndRetryFailedWhileOtherCasesRun) {
+  DemdProcess demd({"--slots", "1"});
+  const fs::path out = file("sweep");
+  const std::vector<std::string> sweep = {DEMCTL_PATH, "--server", demd.address(), "sweep",
+                                          examples("quick.toml"), "--set",
+                                          "run.duration=0.5,5000", "-o", out.string(),
+                                          "--no-wait"};
+  const std::string quick = "quick_duration0.5", slow = "quick_duration5000";
+  // One slot: the short case runs first, the long one stays unfinished for the whole test.
+  Table table;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  for (;;) {
+    const ProcessResult r = run_process(sweep);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    table = read_table(out / "summary.csv");
+    ASSERT_EQ(table.size(), 2u) << r.output;
+    if (table[quick]["state"] == "SUCCEEDED") break;
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << r.output;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  EXPECT_EQ(table[quick]["end"], "duration");
+  EXPECT_FALSE(table[quick]["V_L"].empty());
+  EXPECT_TRUE(fs::exists(out / (quick + ".h5")));
+  EXPECT_TRUE(table[slow]["state"] == "RUNNING" || table[slow]["state"] == "QUEUED")
+      << table[slow]["state"];
+  EXPECT_EQ(table[slow]["end"], table[slow]["state"] == "RUNNING" ? "running" : "queued");
+  EXPECT_TRUE(table[slow]["V_L"].empty());
+  EXPECT_FALSE(fs::exists(out / (slow + ".h5")));
+
+  // summarize FOLDER -o OTHER reads the folder and writes nothing there: the result already
+  // fetched is used where it is.
+  std::map<std::string, fs::file_time_type> before;
+  for (const auto& f : fs::directory_iterator(out)) before[f.path().filename()] = f.last_write_time();
+  const fs::path other = file("now");
+  const ProcessResult summarized = run_process(
+      {DEMCTL_PATH, "--server", demd.address(), "summarize", out.string(), "-o", other.string()});
+  ASSERT_EQ(summarized.exit_code, 0) << summarized.output;
+  EXPECT_NE(summarized.output.find("1/2 ended"), std::string::npos) << summarized.output;
+  const Table now = read_table(other / "summary.csv");
+  EXPECT_EQ(now.at(quick).at("V_L"), table[quick]["V_L"]);
+  EXPECT_EQ(now.at(quick).at("end"), "duration");
+  EXPECT_EQ(now.at(slow).at("job"), table[slow]["job"]);
+  EXPECT_FALSE(fs::exists(other / (quick + ".h5")));
+  std::map<std::string, fs::file_time_type> after;
+  for (const auto& f : fs::directory_iterator(out)) after[f.path().filename()] = f.last_write_time();
+  EXPECT_EQ(before, after);
+  const ProcessResult no_list = run_process(
+      {DEMCTL_PATH, "--server", demd.address(), "summarize", other.string() + "/none"});
+  EXPECT_EQ(no_list.exit_code, 66) << no_list.output;
+  EXPECT_NE(no_list.output.find("none/jobs.csv"), std::string::npos) << no_list.output;
+
+  // Cancelled: the table says so, and the same sweep keeps that job.
+  const std::string cancelled_job = table[slow]["job"];
+  ASSERT_EQ(run_process({DEMCTL_PATH, "--server", demd.address(), "cancel", cancelled_job})
+                .exit_code, 0);
+  for (;;) {
+    const ProcessResult r = run_process(sweep);
+    table = read_table(out / "summary.csv");
+    if (table[slow]["state"] == "CANCELLED") {
+      EXPECT_EQ(r.exit_code, 1) << r.output;
+      EXPECT_NE(r.output.find("--retry-failed"), std::string::npos) << r.output;
+      break;
+    }
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << r.output;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  EXPECT_EQ(table[slow]["end"], "cancelled");
+  EXPECT_EQ(table[slow]["job"], cancelled_job);
+
+  // --retry-failed: a new attempt of the cancelled case only; again, the same attempt.
+  std::vector<std::string> retry = sweep;
+  retry.push_back("--retry-failed");
+  const ProcessResult retried = run_process(retry);
+  EXPECT_EQ(retried.exit_code, 0) << retried.output;
+  EXPECT_NE(retried.output.find("attempt 2, retrying " + cancelled_job), std::string::npos)
+      << retried.output;
+  const Table after_retry = read_table(out / "summary.csv");
+  const std::string attempt = after_retry.at(slow).at("job");
+  EXPECT_NE(attempt, cancelled_job);
+  EXPECT_NE(after_retry.at(slow).at("state"), "CANCELLED");
+  EXPECT_EQ(after_retry.at(quick).at("job"), table[quick]["job"]);
+  ASSERT_EQ(run_process(retry).exit_code, 0);
+  EXPECT_EQ(read_table(out / "summary.csv").at(slow).at("job"), attempt);
+  EXPECT_NE(read_text(out / "jobs.csv").find(attempt), std::string::npos);
+  const ProcessResult got = run_process({DEMCTL_PATH, "--server", demd.address(), "get", attempt});
+  EXPECT_NE(got.output.find("attempt: 2 (retry of " + cancelled_job + ")"), std::string::npos)
+      << got.output;
+  run_process({DEMCTL_PATH, "--server", demd.address(), "cancel", attempt});
 }
 
 }  // namespace
