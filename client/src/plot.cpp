@@ -75,13 +75,17 @@ int run_plot(const PlotOptions& o) {
     if (!o.output.empty()) args.insert(args.end(), {"-o", o.output});
     code = python(script("plot_result.py"), args);
   } else {
-    // Several cases: their profiles on one axes, and each case's own figures.
+    // Several cases: their profiles on one axes, and each case's own figures beside it (in
+    // the folder of the -o prefix, named after the case), never beside the result files: their
+    // folder may be one that only its sweep writes.
     std::vector<std::string> args = o.results;
     const std::string output = o.output.empty() ? "profiles.png" : o.output + "_profiles.png";
     args.insert(args.end(), {"-o", output});
     code = python(script("plot_profiles.py"), args);
+    const fs::path folder = fs::path(output).parent_path();
     for (const std::string& file : o.results)
-      code = std::max(code, python(script("plot_result.py"), {file}));
+      code = std::max(code, python(script("plot_result.py"),
+                                   {file, "-o", (folder / fs::path(file).stem()).string()}));
   }
   return code == 0 ? 0 : kExitSoftware;
 }

@@ -229,11 +229,19 @@ TEST_F(DemctlTest, SweepPlotAndFinalStateMakeEveryTableAndFigure) {
   ASSERT_EQ(one.exit_code, 0) << one.output;
   for (const char* name : {"one_velocity.png", "one_profiles.png", "one_maps.png"})
     EXPECT_GT(fs::file_size(out / name), 10000u) << name;
+  // Several results: the profiles on one axes and each case's figures, all under the -o
+  // prefix's folder; nothing beside the results.
+  const fs::path figures = file("figures");
+  fs::create_directories(figures);
   const ProcessResult several = run_process(
       {DEMCTL_PATH, "plot", (out / "quick_inclination_deg25.h5").string(),
-       (out / "quick_inclination_deg35.h5").string(), "-o", (out / "both").string()});
+       (out / "quick_inclination_deg35.h5").string(), "-o", (figures / "both").string()});
   ASSERT_EQ(several.exit_code, 0) << several.output;
-  EXPECT_TRUE(fs::exists(out / "both_profiles.png"));
+  EXPECT_TRUE(fs::exists(figures / "both_profiles.png"));
+  for (const char* name : {"quick_inclination_deg25_velocity.png", "quick_inclination_deg35_maps.png"}) {
+    EXPECT_TRUE(fs::exists(figures / name)) << name << "\n" << several.output;
+    EXPECT_FALSE(fs::exists(out / name)) << name;
+  }
 
   const fs::path bed = out / "bed.txt";
   const ProcessResult state = run_process({DEMCTL_PATH, "final-state",
