@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numeric>
 
+#include "periodic.hpp"
+
 namespace dem {
 
 void NeighborList::build(const GrainArrays& g) {
@@ -74,9 +76,13 @@ void NeighborList::build(const GrainArrays& g) {
   pairs_.reserve(partners_.capacity() + partners_.capacity() / 8);  // about the last list's size
   const std::size_t cells = cell_keys_.size();
   auto layer_of = [&](std::size_t c) { return static_cast<std::int64_t>(cell_keys_[c] / layer_size); };
-  auto fill = [&](std::vector<std::uint32_t>& grid, std::size_t from, std::size_t to, std::uint32_t value_or_clear) {
-    for (std::size_t c = from; c < to; ++c)
-      grid[cell_keys_[c] % layer_size] = value_or_clear == kNoCell ? kNoCell : static_cast<std::uint32_t>(c);
+  // A layer's cells are entered in a grid (cell number at its (x, y) place) for the layer's
+  // visit, then cleared: the grids are never swept whole.
+  auto enter = [&](std::vector<std::uint32_t>& grid, std::size_t from, std::size_t to) {
+    for (std::size_t c = from; c < to; ++c) grid[cell_keys_[c] % layer_size] = static_cast<std::uint32_t>(c);
+  };
+  auto clear = [&](std::vector<std::uint32_t>& grid, std::size_t from, std::size_t to) {
+    for (std::size_t c = from; c < to; ++c) grid[cell_keys_[c] % layer_size] = kNoCell;
   };
   auto test_cells = [&](std::size_t c, std::size_t d) {
     for (std::uint32_t p = cell_start_[c]; p < cell_start_[c + 1]; ++p) {
@@ -84,9 +90,7 @@ void NeighborList::build(const GrainArrays& g) {
       const double xi = g.x[i], yi = g.y[i], zi = g.z[i], ri = g.radius[i] + skin_;
       for (std::uint32_t q = (d == c ? p + 1 : cell_start_[d]); q < cell_start_[d + 1]; ++q) {
         const std::uint32_t j = order_[q];
-        double dx = xi - g.x[j];
-        // Both in [0, L): the nearest image is at most one period away.
-        dx += dx > 0.5 * length_ ? -length_ : (dx < -0.5 * length_ ? length_ : 0.0);
+        const double dx = nearest_image(xi - g.x[j], length_);
         const double dy = yi - g.y[j], dz = zi - g.z[j];
         const double reach = ri + g.radius[j];
         if (dx * dx + dy * dy + dz * dz < reach * reach)
@@ -101,8 +105,8 @@ void NeighborList::build(const GrainArrays& g) {
     while (layer_end < cells && layer_of(layer_end) == iz) ++layer_end;
     std::size_t next_end = layer_end;
     while (next_end < cells && layer_of(next_end) == iz + 1) ++next_end;
-    fill(layer_grid_[0], layer_begin, layer_end, 0);
-    fill(layer_grid_[1], layer_end, next_end, 0);
+    enter(layer_grid_[0], layer_begin, layer_end);
+    enter(layer_grid_[1], layer_end, next_end);
     for (std::size_t c = layer_begin; c < layer_end; ++c) {
       const std::uint64_t key = cell_keys_[c];
       const std::int64_t ix = static_cast<std::int64_t>(key % nx);
@@ -127,8 +131,8 @@ void NeighborList::build(const GrainArrays& g) {
           }
       }
     }
-    fill(layer_grid_[0], layer_begin, layer_end, kNoCell);
-    fill(layer_grid_[1], layer_end, next_end, kNoCell);
+    clear(layer_grid_[0], layer_begin, layer_end);
+    clear(layer_grid_[1], layer_end, next_end);
     layer_begin = layer_end;
   }
 

@@ -15,6 +15,7 @@
 #include "dem/contact_law.hpp"
 #include "initial_packing.hpp"
 #include "neighbor_list.hpp"
+#include "periodic.hpp"
 
 namespace dem {
 
@@ -279,7 +280,7 @@ void Simulation::compute_forces_impl(bool advance) {
   const Vec3 gravity = scene_.gravity_vector();
   const auto offsets = m.neighbors.offsets();
   const auto partners = m.neighbors.partners();
-  const double length = scene_.length, half_length = 0.5 * scene_.length;
+  const double length = scene_.length;
   const bool monodisperse = m.monodisperse;
   const bool clip_grain = scene_.grain_grain.clip_attractive_normal;
   const bool clip_wall = scene_.grain_wall.clip_attractive_normal;
@@ -304,14 +305,15 @@ void Simulation::compute_forces_impl(bool advance) {
     const double tfx = b.tx[q], tfy = b.ty[q], tfz = b.tz[q];
     const double fx = f_n * nx + tfx, fy = f_n * ny + tfy, fz = f_n * nz + tfz;
     const double dnx = d * nx, dny = d * ny, dnz = d * nz;
-    const double ax = ny * tfz - nz * tfy, ay = nz * tfx - nx * tfz, az = nx * tfy - ny * tfx;
     constexpr int kUsed = kFriction ? kLoad : kFrictionlessLoad;
-    const double ri = radius[i];
-    const double to_i[kLoad] = {fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, -ri * ax, -ri * ay, -ri * az};
+    double tx, ty, tz;
+    contact_torque(radius[i], nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
+    const double to_i[kLoad] = {fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, tx, ty, tz};
     for (int c = 0; c < kUsed; ++c) load_i[c] += to_i[c];
     if (!j_is_grain) return;
-    const double rj = radius[j];
-    const double to_j[kLoad] = {-fx, -fy, -fz, -dnx, -dny, -dnz, -tfx, -tfy, -tfz, -rj * ax, -rj * ay, -rj * az};
+    // j receives -F_t at +R_j n: the same torque per unit radius.
+    contact_torque(radius[j], nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
+    const double to_j[kLoad] = {-fx, -fy, -fz, -dnx, -dny, -dnz, -tfx, -tfy, -tfz, tx, ty, tz};
     double* const load_j = j < end ? loads + std::size_t{j} * kLoad
                                    : spill.values.data() + std::size_t{j - spill.begin} * kLoad;
     for (int c = 0; c < kUsed; ++c) load_j[c] += to_j[c];
@@ -360,7 +362,7 @@ void Simulation::compute_forces_impl(bool advance) {
     const double* const wy = g.wy.data();
     const double* const wz = g.wz.data();
     const std::uint32_t* const partner = partners.data();
-    const double period = length, half_period = half_length;
+    const double period = length;
     // The contacts of a row, summed here and added to the row's grain once the row is done (a
     // row's sum does not depend on which open pairs the list holds). No pair has j == i, and
     // rows come in order, so a grain's sum as j of earlier rows is complete before its own.
@@ -386,9 +388,7 @@ void Simulation::compute_forces_impl(bool advance) {
 #pragma omp simd
       for (std::uint32_t p = 0; p < size; ++p) {
         const std::uint32_t k = k0 + p, i = pair_row[k], j = partner[k];
-        double rx = x[i] - x[j];
-        // |rx| < L: the nearest image is at most one period away (as rx - L round(rx/L)).
-        rx += rx > half_period ? -period : (rx < -half_period ? period : 0.0);
+        const double rx = nearest_image(x[i] - x[j], period);
         const double ry = y[i] - y[j], rz = z[i] - z[j];
         const double reach = radius[i] + radius[j];
         const bool in_contact = rx * rx + ry * ry + rz * rz < reach * reach;
@@ -409,24 +409,21 @@ void Simulation::compute_forces_impl(bool advance) {
 #pragma omp simd
       for (std::uint32_t q = 0; q < count; ++q) {
         const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
-        double rx = x[i] - x[j];
-        rx += rx > half_period ? -period : (rx < -half_period ? period : 0.0);
+        const double rx = nearest_image(x[i] - x[j], period);
         const double ry = y[i] - y[j], rz = z[i] - z[j];
         const double dist = std::sqrt(rx * rx + ry * ry + rz * rz);
         const double inv_dist = 1 / dist;
         const double nx = rx * inv_dist, ny = ry * inv_dist, nz = rz * inv_dist;
         b.nx[q] = nx, b.ny[q] = ny, b.nz[q] = nz;
         b.overlap[q] = radius[i] + radius[j] - dist;
-        // Relative velocity of the contact points, v_i - v_j - (R_i w_i + R_j w_j) x n; without
-        // friction spins never change and only the normal part matters, which they do not touch.
+        // Without friction spins never change and only the normal part of the contact points'
+        // relative velocity matters, which they do not touch.
         double vrx = vx[i] - vx[j], vry = vy[i] - vy[j], vrz = vz[i] - vz[j];
         if constexpr (kGrainFriction) {
           const double ri = radius[i], rj = radius[j];
           const double sx = ri * wx[i] + rj * wx[j], sy = ri * wy[i] + rj * wy[j],
                        sz = ri * wz[i] + rj * wz[j];
-          vrx -= sy * nz - sz * ny;
-          vry -= sz * nx - sx * nz;
-          vrz -= sx * ny - sy * nx;
+          to_contact_points(vrx, vry, vrz, sx, sy, sz, nx, ny, nz);
         }
         b.vx[q] = vrx, b.vy[q] = vry, b.vz[q] = vrz;
         if constexpr (kGrainHistory) b.sx[q] = spring_x[k], b.sy[q] = spring_y[k], b.sz[q] = spring_z[k];
@@ -495,13 +492,10 @@ void Simulation::compute_forces_impl(bool advance) {
           if constexpr (kWallHistory) spring.setZero();
           continue;
         }
-        // Relative velocity of the contact point -R n against the wall at rest: v - (R w) x n.
         double vx = g.vx[i], vy = g.vy[i], vz = g.vz[i];
         if constexpr (kWallFriction) {
           const double r = radius[i];
-          vx -= r * (g.wy[i] * nz - g.wz[i] * ny);
-          vy -= r * (g.wz[i] * nx - g.wx[i] * nz);
-          vz -= r * (g.wx[i] * ny - g.wy[i] * nx);
+          to_contact_points(vx, vy, vz, r * g.wx[i], r * g.wy[i], r * g.wz[i], nx, ny, nz);
         }
         b.nx[count] = nx, b.ny[count] = ny, b.nz[count] = nz, b.overlap[count] = overlap;
         b.vx[count] = vx, b.vy[count] = vy, b.vz[count] = vz;
@@ -632,7 +626,7 @@ void Simulation::step(std::uint64_t count) {
   Impl& m = *impl_;
   const std::size_t n = g.size();
   const double dt = scene_.dt, half = 0.5 * dt;
-  const double length = scene_.length, half_length = 0.5 * scene_.length, width = scene_.width;
+  const double length = scene_.length, width = scene_.width;
   const bool base = scene_.base, side_walls = scene_.side_walls;
   const Vec3 gravity = scene_.gravity_vector();
   // Half kicks with the forces of the last evaluation. The work a force does on the grains in
@@ -697,7 +691,7 @@ void Simulation::step(std::uint64_t count) {
     const double* const x_built = m.neighbors.x_at_build().data();
     const double* const y_built = m.neighbors.y_at_build().data();
     const double* const z_built = m.neighbors.z_at_build().data();
-    const double h = half, step_dt = dt, period = length, half_period = half_length, gap = width;
+    const double h = half, step_dt = dt, period = length, gap = width;
     const bool has_base = base, has_sides = side_walls;
     LaneSums normal_work[2], tangential_work[2], px, py, pz;
     double check = 0, dx_min = std::numeric_limits<double>::infinity(),
@@ -741,17 +735,15 @@ void Simulation::step(std::uint64_t count) {
         vx[i] = ux, vy[i] = uy, vz[i] = uz;
         if constexpr (kRotation) wx[i] = sx, wy[i] = sy, wz[i] = sz;
         if constexpr (kDrift) {
-          double xn = x[i] + step_dt * ux;
+          const double xn = wrap_into_period(x[i] + step_dt * ux, period);
           const double yn = y[i] + step_dt * uy, zn = z[i] + step_dt * uz;
-          xn = xn >= period ? xn - period : (xn < 0 ? xn + period : xn);
           x[i] = xn, y[i] = yn, z[i] = zn;
           mx[q] = mass[i] * ux, my[q] = mass[i] * uy, mz[q] = mass[i] * uz;
           // Written so that NaN fails too.
           const bool inside = xn >= 0 && xn < period && (!has_sides || (yn >= 0 && yn <= gap)) &&
                               (!has_base || zn >= 0) && std::isfinite(yn + zn);
           escaped |= inside ? 0 : 1;
-          double dx = xn - x_built[i];
-          dx += dx > half_period ? -period : (dx < -half_period ? period : 0.0);
+          const double dx = nearest_image(xn - x_built[i], period);
           const double dy = yn - y_built[i], dz = zn - z_built[i];
           dx_min = std::min(dx_min, dx), dx_max = std::max(dx_max, dx);
           dyz2_max = std::max(dyz2_max, dy * dy + dz * dz);
@@ -823,8 +815,7 @@ void Simulation::step(std::uint64_t count) {
       for (std::uint32_t i = 0; i < n; ++i)
         for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
           const std::uint32_t j = partners[k];
-          double rx = g.x[i] - g.x[j];
-          rx -= scene_.length * std::round(rx / scene_.length);
+          const double rx = nearest_image(g.x[i] - g.x[j], scene_.length);
           const double ry = g.y[i] - g.y[j], rz = g.z[i] - g.z[j];
           const double reach = g.radius[i] + g.radius[j];
           if (rx * rx + ry * ry + rz * rz < reach * reach)

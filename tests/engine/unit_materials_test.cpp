@@ -186,12 +186,24 @@ TEST(ContactLaw, ViscousTangentialLaw) {
 
 TEST(ContactLaw, ContactVelocityOfRollingSphereIsZero) {
   // A sphere of radius 0.5 rolling on the base (n = +z) with v = 1 x, w = 2 y.
-  const Vec3 v = contact_velocity(Vec3(1, 0, 0), Vec3(0, 2, 0), 0.5, Vec3::Zero(), Vec3::Zero(),
-                                  0.0, Vec3(0, 0, 1));
-  EXPECT_NEAR(v.norm(), 0, 1e-15);
+  // Against the base (a wall at rest): v = v_i, s = R w_i.
+  double vx = 1, vy = 0, vz = 0;
+  to_contact_points(vx, vy, vz, 0, 0.5 * 2, 0, 0, 0, 1);
+  EXPECT_NEAR(std::hypot(vx, vy, vz), 0, 1e-15);
+  // Two spheres touching along n = +z (i above j), i spinning w_i = 2 y (R_i = 0.5) and j
+  // w_j = -2 y (R_j = 0.25), centres at rest: i's contact point (arm -R_i n) moves at
+  // w_i x (-R_i n) = -1 x, j's (arm +R_j n) at w_j x (R_j n) = -0.5 x: relative -0.5 x.
+  vx = vy = vz = 0;
+  to_contact_points(vx, vy, vz, 0, 0.5 * 2 + 0.25 * -2, 0, 0, 0, 1);
+  EXPECT_NEAR(vx, -0.5, 1e-15);
+  EXPECT_NEAR(vy, 0, 1e-15);
+  EXPECT_NEAR(vz, 0, 1e-15);
   // Torque of a backward friction force at the contact point: (-R n) x F = +y for F = -x.
-  const Vec3 t = contact_torque(0.5, Vec3(0, 0, 1), Vec3(-1, 0, 0));
-  EXPECT_NEAR(t.y(), 0.5, 1e-15);
+  double tx, ty, tz;
+  contact_torque(0.5, 0, 0, 1, -1, 0, 0, tx, ty, tz);
+  EXPECT_NEAR(tx, 0, 1e-15);
+  EXPECT_NEAR(ty, 0.5, 1e-15);
+  EXPECT_NEAR(tz, 0, 1e-15);
 }
 
 }  // namespace

@@ -34,17 +34,28 @@ struct ContactForce {
   ContactDissipation dissipated;
 };
 
+// Contact kinematics, in components: the pair and wall loops call these inside loops
+// vectorised over contacts (GCC 12 does not vectorise them when the three components travel
+// as one struct or Eigen vector).
+
 // Relative velocity of the contact points of spheres i and j, n pointing from j to i:
-// v_i - v_j - (R_i w_i + R_j w_j) x n  (contact arms -R_i n and +R_j n).
-inline Vec3 contact_velocity(const Vec3& v_i, const Vec3& w_i, double radius_i, const Vec3& v_j,
-                             const Vec3& w_j, double radius_j, const Vec3& n) {
-  return v_i - v_j - (radius_i * w_i + radius_j * w_j).cross(n);
+// v_i - v_j - (R_i w_i + R_j w_j) x n (contact arms -R_i n and +R_j n). Takes v = v_i - v_j
+// (the centres' relative velocity) and subtracts s x n, s = R_i w_i + R_j w_j. Against a wall
+// at rest: v = v_i, s = R_i w_i.
+inline void to_contact_points(double& vx, double& vy, double& vz, double sx, double sy, double sz,
+                              double nx, double ny, double nz) {
+  vx -= sy * nz - sz * ny;
+  vy -= sz * nx - sx * nz;
+  vz -= sx * ny - sy * nx;
 }
 
 // Torque on a sphere of radius R from a tangential force F_t applied at its contact point
 // -R n: (-R n) x F_t. Both grains of a pair receive -R_k n x F_t (j gets -F_t at +R_j n).
-inline Vec3 contact_torque(double radius, const Vec3& n, const Vec3& tangential_force) {
-  return -radius * n.cross(tangential_force);
+inline void contact_torque(double radius, double nx, double ny, double nz, double fx, double fy,
+                           double fz, double& tx, double& ty, double& tz) {
+  tx = -radius * (ny * fz - nz * fy);
+  ty = -radius * (nz * fx - nx * fz);
+  tz = -radius * (nx * fy - ny * fx);
 }
 
 // A batch of contacts in structure-of-arrays form: the pair and wall loops gather up to
