@@ -418,9 +418,9 @@ int run_sweep(Session& s, const SweepOptions& options) {
                    "does it predate retries (SubmitJobRequest.retry_failed)?\n",
                    e.name.c_str(), dem::v1::JobState_Name(e.job.state()).c_str(),
                    e.job.name().c_str());
-    else if (e.job.attempt() > 1 && e.job.state() == dem::v1::QUEUED)
-      std::printf("%-40s attempt %u, retrying %s\n", e.name.c_str(), e.job.attempt(),
-                  e.job.retry_of().c_str());
+    else if (e.job.attempt() > 1 && !ended(e.job.state()))
+      std::printf("%-40s attempt %u, retry of %s, %s\n", e.name.c_str(), e.job.attempt(),
+                  e.job.retry_of().c_str(), dem::v1::JobState_Name(e.job.state()).c_str());
     entries.push_back(std::move(e));
   }
   {

@@ -175,6 +175,7 @@ Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id,
     throw ServiceError(ServiceError::Code::kInvalidArgument, e.what());
   }
   auto record = std::make_shared<Record>();
+  Job submitted;
   {
     std::lock_guard lock(mutex_);
     if (stopping_)
@@ -236,10 +237,12 @@ Job JobManager::submit(const dem::v1::Case& c, const std::string& request_id,
     order_.push_back(name);
     if (!request_id.empty()) by_request_id_[request_id] = name;
     change_state(*record, dem::v1::QUEUED);
+    // Copied under the lock: once posted, the job may start and change on an executor thread.
+    submitted = record->job;
   }
-  executor_->post(job_id(record->job.name()),
+  executor_->post(job_id(submitted.name()),
                   [this, record](std::stop_token stop) { run(record, stop); });
-  return record->job;
+  return submitted;
 }
 
 void JobManager::run(std::shared_ptr<Record> record, std::stop_token stop) {

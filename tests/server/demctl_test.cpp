@@ -112,6 +112,12 @@ TEST_F(DemctlTest, ExitCodesFollowSysexits) {
   EXPECT_EQ(down.exit_code, 69) << down.output;
   EXPECT_EQ(run_process({DEMCTL_PATH, "list"}, {"DEM_SERVER=127.0.0.1:1"}).exit_code, 69);
   EXPECT_EQ(run_process({DEMCTL_PATH, "--server", "127.0.0.1:1", "health"}).exit_code, 69);
+  // A retry names the request id whose failed job to repeat; refused before any call.
+  const ProcessResult retry = run_process({DEMCTL_PATH, "--server", "127.0.0.1:1", "submit",
+                                           examples("quick.toml"), "--retry-failed"});
+  EXPECT_EQ(retry.exit_code, 64) << retry.output;
+  EXPECT_NE(retry.output.find("--retry-failed needs --request-id"), std::string::npos)
+      << retry.output;
 }
 
 TEST_F(DemctlTest, FailedRunExitsNonZeroAndKeepsWhatWasComputed) {
@@ -364,7 +370,7 @@ TEST_F(DemctlTest, SweepNoWaitSummarizeAndRetryFailedWhileOtherCasesRun) {
   retry.push_back("--retry-failed");
   const ProcessResult retried = run_process(retry);
   EXPECT_EQ(retried.exit_code, 0) << retried.output;
-  EXPECT_NE(retried.output.find("attempt 2, retrying " + cancelled_job), std::string::npos)
+  EXPECT_NE(retried.output.find("attempt 2, retry of " + cancelled_job), std::string::npos)
       << retried.output;
   const Table after_retry = read_table(out / "summary.csv");
   const std::string attempt = after_retry.at(slow).at("job");
@@ -378,6 +384,32 @@ TEST_F(DemctlTest, SweepNoWaitSummarizeAndRetryFailedWhileOtherCasesRun) {
   EXPECT_NE(got.output.find("attempt: 2 (retry of " + cancelled_job + ")"), std::string::npos)
       << got.output;
   run_process({DEMCTL_PATH, "--server", demd.address(), "cancel", attempt});
+
+  // The same for one case: demctl submit --request-id ID --retry-failed.
+  std::string long_case = read_text(examples("quick.toml"));
+  long_case.replace(long_case.find("duration = 5 "), 13, "duration = 5000 ");
+  const fs::path long_file = write("long.toml", long_case);
+  const auto submit = [&](bool retry) {
+    std::vector<std::string> argv = {DEMCTL_PATH, "--server", demd.address(), "submit",
+                                     long_file.string(), "--request-id", "one-case"};
+    if (retry) argv.push_back("--retry-failed");
+    const ProcessResult r = run_process(argv);
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+    return r.output.substr(0, r.output.find('\n'));
+  };
+  const std::string one = submit(false);
+  ASSERT_TRUE(one.starts_with("jobs/")) << one;
+  EXPECT_EQ(submit(true), one) << "a queued or running job was retried";
+  run_process({DEMCTL_PATH, "--server", demd.address(), "cancel", one});
+  while (run_process({DEMCTL_PATH, "--server", demd.address(), "get", one}).output.find(
+             "state: CANCELLED") == std::string::npos) {
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(submit(false), one);
+  const std::string two = submit(true);
+  EXPECT_TRUE(two.starts_with("jobs/") && two != one) << two;
+  run_process({DEMCTL_PATH, "--server", demd.address(), "cancel", two});
 }
 
 }  // namespace
