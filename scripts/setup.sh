@@ -4,6 +4,7 @@
 #   scripts/setup.sh           what building, running and testing need
 #   scripts/setup.sh --bench   also the peer codes the benchmarks compare against (LAMMPS,
 #                              LIGGGHTS) and the profilers
+#   scripts/setup.sh --tsan    also clang and LLVM's OpenMP (scripts/tsan.sh)
 set -euo pipefail
 
 packages=(
@@ -16,9 +17,13 @@ packages=(
   slurm-wlm munge  # the `slurm` tests' one-node cluster (scripts/slurm_cluster.sh)
 )
 
-if [[ "${1:-}" == "--bench" ]]; then
-  packages+=(lammps liggghts time valgrind hyperfine)  # time: /usr/bin/time, speed_peers.sh
-fi
+for option in "$@"; do
+  case "$option" in
+    --bench) packages+=(lammps liggghts time valgrind hyperfine) ;;  # time: /usr/bin/time, speed_peers.sh
+    --tsan) packages+=(clang libomp-14-dev) ;;  # scripts/tsan.sh: clang, LLVM's OpenMP and Archer
+    *) echo "setup.sh: unknown option $option (--bench, --tsan)" >&2; exit 64 ;;
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do
