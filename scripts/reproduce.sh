@@ -3,7 +3,7 @@
 #
 #   scripts/reproduce.sh BUILD [--data DIR] [--out DIR] [--port N] [--holdups 4,6,8]
 #                              [--thetas 20,...,50] [--base CASE] [--checkpoint-steps N]
-#                              [--set FIELD=VALUE]...
+#                              [--slots N] [--set FIELD=VALUE]...
 #
 # BUILD is a build folder holding server/demd and client/demctl (this script builds nothing:
 # a sweep must keep one engine from start to end). Run it again after it or its server was
@@ -21,6 +21,7 @@ holdups=4,6,8
 thetas=20,25,30,35,40,45,50
 base="$here/examples/study/sweep_base.toml"
 checkpoint_steps=20000
+slots=1  # cases run at once, one thread each: the second core when the machine is free
 extra=()
 
 usage() { sed -n '4,7p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 64; }
@@ -33,6 +34,7 @@ while (($#)); do
     --thetas) thetas=$2; shift 2 ;;
     --base) base=$2; shift 2 ;;
     --checkpoint-steps) checkpoint_steps=$2; shift 2 ;;
+    --slots) slots=$2; shift 2 ;;
     --set) extra+=(--set "$2"); shift 2 ;;
     -h|--help) usage ;;
     -*) echo "reproduce.sh: unknown option $1" >&2; usage ;;
@@ -78,7 +80,7 @@ start_server() {
   say "starting demd on $data at $server (log $state.demd.log)"
   # nice 19: the machine's other core users (benchmarks) come first. setsid: the server
   # outlives this script, so a killed sweep client loses nothing.
-  nohup nice -n 19 setsid "$demd" --listen "$server" --data "$data" --slots 1 \
+  nohup nice -n 19 setsid "$demd" --listen "$server" --data "$data" --slots "$slots" \
       --checkpoint-steps "$checkpoint_steps" >>"$state.demd.log" 2>&1 </dev/null &
   echo $! >"$pidfile"
   for _ in $(seq 1 60); do
