@@ -27,9 +27,10 @@ CASES = {
     "theta20": ROOT / "examples/study/w34_h4_theta20.toml",   # dense, slow
     "theta40": ROOT / "examples/study/w34_h4_theta40.toml",   # fast, dilute
 }
-# The dt validation accepts without run.allow_large_dt: 0.2 of the shortest collision time of
-# the scene, the tangential half-period 4.5447e-3 (docs/stability.md).
-ACCEPTED_DT = 0.2 * 4.54469e-3
+# The dt validation accepts without run.allow_large_dt: kMaxDtOverCollisionTime (0.15 since
+# 2026-12-13, 0.2 when the committed results were made) of the shortest collision time of the
+# scene, the tangential half-period 4.5447e-3 (docs/stability.md).
+ACCEPTED_DT = 0.15 * 4.54469e-3
 
 
 def aligned_dt(k):

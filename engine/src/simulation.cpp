@@ -796,7 +796,7 @@ void Simulation::step(std::uint64_t count) {
       why << describe(step_, time()) << ": " << who << " are in contact with dt = " << dt
           << ", beyond the stability limit 2/omega = " << limit << " of a " << kind
           << " contact (velocity-Verlet is unstable there: the contact's outcome would be "
-             "meaningless); use dt below 0.2 t_c";
+             "meaningless); use dt below 0.15 t_c";
       throw SimulationError(why.str());
     };
     if (dt > m.dt_limit_wall) {

@@ -110,12 +110,12 @@ TEST(Scene, PolydisperseHoldupKeepsTheMass) {
 TEST(Scene, DtAboveTheSafeFractionOfTcIsRefusedUnlessAllowed) {
   // Study materials: the shortest contact time is the tangential half period of a sticking
   // grain/grain contact, pi / sqrt(k_t / ((2/7) m_eff)) = 4.5447e-3 (k_t = 68264.15, m_eff =
-  // 1/2), so the limit is 0.2 t_c = 9.0894e-4.
-  const std::string base = std::string(kMinimalToml) + "[run]\ndt = 1e-3\n";
+  // 1/2), so the limit is 0.15 t_c = 6.8170e-4.
+  const std::string base = std::string(kMinimalToml) + "[run]\ndt = 7e-4\n";
   expect_case_error([&] { scene_of(base); }, "run.dt",
-                    {"t_c = 0.00454469", "0.2 t_c = 0.000908939", "set run.allow_large_dt = true"});
+                    {"t_c = 0.00454469", "0.15 t_c = 0.000681704", "set run.allow_large_dt = true"});
   EXPECT_NO_THROW(scene_of(base + "allow_large_dt = true\n"));
-  EXPECT_NO_THROW(scene_of(std::string(kMinimalToml) + "[run]\ndt = 9e-4\n"));
+  EXPECT_NO_THROW(scene_of(std::string(kMinimalToml) + "[run]\ndt = 6.8e-4\n"));
 }
 
 TEST(Scene, StudyMaterialsAreThoseOfPhysicsMd) {

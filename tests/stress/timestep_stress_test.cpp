@@ -3,7 +3,7 @@
 // dt < 2/omega, omega = sqrt(k_n/m_eff) (physics.md: about 0.64 t_c). Study materials:
 // grain/grain 2/omega = 2 sqrt(0.5/2e5) = 3.1623e-3 = 0.637 t_c (t_c = 4.967e-3); grain/wall
 // 2 sqrt(1/2e5) = 4.4721e-3 = 0.635 t_c (t_c = 7.043e-3). Validation refuses dt above
-// 0.2 t_c (of the shortest contact time of the scene) unless run.allow_large_dt.
+// 0.15 t_c (of the shortest contact time of the scene) unless run.allow_large_dt.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -128,8 +128,8 @@ TEST(TimeStep, HeadOnRestitutionAtHalfTheLimit) {
   EXPECT_GT(gw.min, 0.70);  // measured 0.738 .. 0.953 (-8 % .. +19 %)
   EXPECT_LT(gw.max, 1.0);
   EXPECT_NEAR(gw.mean, 0.8, 0.01);
-  // For comparison, at 0.3 of the limit (0.19 t_c, which validation accepts without
-  // allow_large_dt) and 0.1.
+  // For comparison, at 0.3 of the limit (0.19 t_c, just beyond what validation accepts
+  // without allow_large_dt, 0.15 of the shortest t_c) and 0.1.
   for (double f : {0.1, 0.3}) {
     EXPECT_EQ(restitution_over_phases(false, f).failed, 0);
     EXPECT_EQ(restitution_over_phases(true, f).failed, 0);

@@ -74,8 +74,11 @@ struct Scene {
 std::size_t grains_for_holdup(double holdup, double length, double width);
 
 // Safe fraction of the collision time for dt (physics.md: accuracy degrades long before the
-// stability limit 0.64 t_c). Validation refuses dt above it unless asked not to.
-inline constexpr double kMaxDtOverCollisionTime = 0.2;
+// stability limit 0.64 t_c). Validation refuses dt above it unless asked not to. 0.15: every
+// accepted dt then lies where docs/accuracy.md measured every metric within the noise (t_c/7 of
+// the normal contact passes, t_c/5 does not: phi_max of a dense flow +0.044), and the grain/wall
+// restitution of docs/stability.md lies between its 2 % error at 0.1 t_c and 8 % at 0.2 t_c.
+inline constexpr double kMaxDtOverCollisionTime = 0.15;
 
 // The smallest collision time of the scene's material pairs for the smallest grain, sqrt(D/g).
 double shortest_collision_time(const Scene& scene);
