@@ -672,9 +672,11 @@ void Simulation::step(std::uint64_t count) {
       run(0);
     }
   };
-  // kKicks half kicks (1 or 2) then, if kDrift, a drift.
-  auto advance = [&]<bool kRotation, int kKicks, bool kDrift>(Partial& p, std::size_t first,
-                                                               std::size_t end) {
+  // kKicks half kicks (1 or 2) then, if kDrift, a drift. kUniform: all grains alike (the mass
+  // is a function of the diameter), so their mass and inertia are scalars, not arrays to read.
+  const bool uniform = m.monodisperse && n > 0;
+  auto advance = [&]<bool kRotation, bool kUniform, int kKicks, bool kDrift>(
+                     Partial& p, std::size_t first, std::size_t end) {
     double* const x = g.x.data();
     double* const y = g.y.data();
     double* const z = g.z.data();
@@ -687,6 +689,8 @@ void Simulation::step(std::uint64_t count) {
     const double* const mass = g.mass.data();
     const double* const inv_mass = g.inv_mass.data();
     const double* const inv_inertia = g.inv_inertia.data();
+    const double mass0 = kUniform ? mass[0] : 0.0, inv_mass0 = kUniform ? inv_mass[0] : 0.0,
+                 inv_inertia0 = kUniform ? inv_inertia[0] : 0.0;
     const double* const loads = m.loads.data();
     const double* const x_built = m.neighbors.x_at_build().data();
     const double* const y_built = m.neighbors.y_at_build().data();
@@ -707,14 +711,14 @@ void Simulation::step(std::uint64_t count) {
       for (std::size_t q = 0; q < size; ++q) {
         const std::size_t i = b0 + q;
         const double* const load = loads + i * kLoad;
-        const double ax = h * load[kFx] * inv_mass[i], ay = h * load[kFy] * inv_mass[i],
-                     az = h * load[kFz] * inv_mass[i];
+        const double im = kUniform ? inv_mass0 : inv_mass[i];
+        const double ax = h * load[kFx] * im, ay = h * load[kFy] * im, az = h * load[kFz] * im;
         double ux = vx[i], uy = vy[i], uz = vz[i];
         double sx = 0, sy = 0, sz = 0, bx = 0, by = 0, bz = 0;
         if constexpr (kRotation) {
           sx = wx[i], sy = wy[i], sz = wz[i];
-          bx = h * load[kTx] * inv_inertia[i], by = h * load[kTy] * inv_inertia[i],
-          bz = h * load[kTz] * inv_inertia[i];
+          const double ii = kUniform ? inv_inertia0 : inv_inertia[i];
+          bx = h * load[kTx] * ii, by = h * load[kTy] * ii, bz = h * load[kTz] * ii;
         }
         for (int kick = 0; kick < kKicks; ++kick) {
           const double nx = ux + ax, ny = uy + ay, nz = uz + az;
@@ -738,7 +742,8 @@ void Simulation::step(std::uint64_t count) {
           const double xn = wrap_into_period(x[i] + step_dt * ux, period);
           const double yn = y[i] + step_dt * uy, zn = z[i] + step_dt * uz;
           x[i] = xn, y[i] = yn, z[i] = zn;
-          mx[q] = mass[i] * ux, my[q] = mass[i] * uy, mz[q] = mass[i] * uz;
+          const double mi = kUniform ? mass0 : mass[i];
+          mx[q] = mi * ux, my[q] = mi * uy, mz[q] = mi * uz;
           // Written so that NaN fails too.
           const bool inside = xn >= 0 && xn < period && (!has_sides || (yn >= 0 && yn <= gap)) &&
                               (!has_base || zn >= 0) && std::isfinite(yn + zn);
@@ -760,14 +765,15 @@ void Simulation::step(std::uint64_t count) {
                 check, px.total(), py.total(), pz.total(), dx_min, dx_max, dyz2_max, escaped};
   };
   auto pass = [&]<int kKicks, bool kDrift>() {
+    auto run = [&]<bool kRotation, bool kUniform>() {
+      for_threads([&](Partial& p, std::size_t a, std::size_t b) {
+        advance.template operator()<kRotation, kUniform, kKicks, kDrift>(p, a, b);
+      });
+    };
     if (rotation)
-      for_threads([&](Partial& p, std::size_t a, std::size_t b) {
-        advance.template operator()<true, kKicks, kDrift>(p, a, b);
-      });
+      uniform ? run.template operator()<true, true>() : run.template operator()<true, false>();
     else
-      for_threads([&](Partial& p, std::size_t a, std::size_t b) {
-        advance.template operator()<false, kKicks, kDrift>(p, a, b);
-      });
+      uniform ? run.template operator()<false, true>() : run.template operator()<false, false>();
     Partial total;
     for (const Partial& p : partial) {
       for (int kick = 0; kick < 2; ++kick) {
