@@ -16,6 +16,7 @@
 #include "dem/service/job_manager.hpp"
 #include "dem/service/job_store.hpp"
 #include "dem/service/slurm_backend.hpp"
+#include "store_test_util.hpp"
 
 namespace dem::service {
 namespace {
@@ -23,29 +24,8 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-fs::path temp_dir(const std::string& what) {
-  const fs::path dir = fs::temp_directory_path() /
-                       ("dem-" + what + "-" + std::to_string(getpid()) + "-" +
-                        std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()));
-  fs::create_directories(dir);
-  return dir;
-}
-
-// Runs `sql` on the database at `path` with sqlite3 itself; returns the first column of the
-// first row (empty if none).
-std::string sql(const fs::path& path, const std::string& statement) {
-  sqlite3* db = nullptr;
-  EXPECT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
-  sqlite3_stmt* s = nullptr;
-  EXPECT_EQ(sqlite3_prepare_v2(db, statement.c_str(), -1, &s, nullptr), SQLITE_OK)
-      << sqlite3_errmsg(db);
-  std::string first;
-  if (sqlite3_step(s) == SQLITE_ROW && sqlite3_column_text(s, 0))
-    first = reinterpret_cast<const char*>(sqlite3_column_text(s, 0));
-  sqlite3_finalize(s);
-  sqlite3_close(db);
-  return first;
-}
+using test::sql;
+using test::temp_dir;
 
 TEST(JobStoreMigration, StoreWithoutExecutorStateColumnGainsItAndKeepsItsJobs) {
   const fs::path dir = temp_dir("store-migration");

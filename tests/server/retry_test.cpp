@@ -15,6 +15,7 @@
 #include "dem/service/case.hpp"
 #include "dem/service/job_manager.hpp"
 #include "dem/service/job_store.hpp"
+#include "store_test_util.hpp"
 
 namespace dem::service {
 namespace {
@@ -22,29 +23,11 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-fs::path temp_dir(const std::string& what) {
-  const fs::path dir = fs::temp_directory_path() /
-                       ("dem-" + what + "-" + std::to_string(getpid()) + "-" +
-                        std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()));
-  fs::create_directories(dir);
-  return dir;
-}
+using test::temp_dir;
 
-// The request_id column of a job's row, "NULL" if it has none.
+// The request_id column of a job's row, "NULL" if it has none ("" if there is no such row).
 std::string stored_request_id(const fs::path& store, const std::string& name) {
-  sqlite3* db = nullptr;
-  EXPECT_EQ(sqlite3_open(store.c_str(), &db), SQLITE_OK);
-  sqlite3_stmt* s = nullptr;
-  EXPECT_EQ(sqlite3_prepare_v2(db, "SELECT request_id FROM jobs WHERE name = ?", -1, &s, nullptr),
-            SQLITE_OK);
-  sqlite3_bind_text(s, 1, name.c_str(), -1, SQLITE_TRANSIENT);
-  std::string id = "no row";
-  if (sqlite3_step(s) == SQLITE_ROW)
-    id = sqlite3_column_text(s, 0) ? reinterpret_cast<const char*>(sqlite3_column_text(s, 0))
-                                   : "NULL";
-  sqlite3_finalize(s);
-  sqlite3_close(db);
-  return id;
+  return test::sql(store, "SELECT IFNULL(request_id, 'NULL') FROM jobs WHERE name = '" + name + "'");
 }
 
 // A backend whose first run fails and whose later runs compute until the test releases them
