@@ -802,7 +802,8 @@ void Simulation::step(std::uint64_t count) {
       why << describe(step_, time()) << ": " << who << " are in contact with dt = " << dt
           << ", beyond the stability limit 2/omega = " << limit << " of a " << kind
           << " contact (velocity-Verlet is unstable there: the contact's outcome would be "
-             "meaningless); use dt below 0.15 t_c";
+             "meaningless); use dt below "
+          << kMaxDtOverCollisionTime << " t_c";
       throw SimulationError(why.str());
     };
     if (dt > m.dt_limit_wall) {
@@ -845,7 +846,8 @@ void Simulation::step(std::uint64_t count) {
     // than the skin, and no grain's distance to a wall (normals along y and z) by more than half
     // of it. u is taken mid-way between the extreme x displacements, so a flow sliding down the
     // period as a block (fast, dilute flows move mostly so) rebuilds only for what it shears or
-    // spreads. A grain's own displacement is bounded by (dx_max - dx_min)^2 / 4 + dyz2_max.
+    // spreads. Each grain's squared distance from its build position moved by u is at most
+    // (dx_max - dx_min)^2 / 4 + dyz2_max.
     // Displacements are taken to the nearest image: once u passes L/2 some grains wrap to -L/2
     // and the spread forces a build, so the bound never holds by accident.
     const double spread = n == 0 ? 0.0 : 0.5 * (moved.dx_max - moved.dx_min);
