@@ -4,7 +4,7 @@ find_package(spdlog CONFIG REQUIRED)
 # demctl: the command-line client. `run` embeds a server in process, so it links the service.
 add_executable(demctl src/demctl.cpp src/client.cpp src/progress.cpp src/sweep.cpp
                src/plot.cpp)
-target_link_libraries(demctl PRIVATE dem_service dem_case dem_proto CLI11::CLI11 spdlog::spdlog)
+target_link_libraries(demctl PRIVATE dem_service dem_case dem_io dem_proto CLI11::CLI11 spdlog::spdlog)
 if(TARGET hdf5::hdf5_cpp)
   target_link_libraries(demctl PRIVATE hdf5::hdf5_cpp hdf5::hdf5)
 else()

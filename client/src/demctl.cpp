@@ -198,6 +198,12 @@ int main(int argc, char** argv) {
   summarize_cmd->add_option("-o,--out", summarize_options.out,
                             "write summary.csv, summary.json and fetched results here instead "
                             "(FOLDER is then only read)");
+  summarize_cmd->add_flag("--reanalyze", summarize_options.reanalyze,
+                          "compute phi_max, z_phi_max (and _bin), the regime and the quantities "
+                          "it is read from again from each result's /profiles and /maps with "
+                          "this demctl's analysis and the case's observables options; the "
+                          "result files are not changed (column reanalyzed: 1 done, 0 the file "
+                          "has no fields)");
   summarize_cmd->footer("The columns are those of demctl sweep (see demctl sweep --help). "
                         "Exit: 0 every ended case SUCCEEDED, 1 some ended FAILED or CANCELLED, "
                         "66 no FOLDER/jobs.csv, 65 a malformed jobs.csv line.");

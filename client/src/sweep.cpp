@@ -12,6 +12,9 @@
 #include <sstream>
 #include <thread>
 
+#include "dem/io/observables_file.hpp"
+#include "dem/io/result_writer.hpp"
+#include "dem/observables/regime.hpp"
 #include "dem/service/case.hpp"
 #include "dem/service/sha256.hpp"
 
@@ -133,6 +136,13 @@ std::string json_string(const std::string& text) {
   return out + "\"";
 }
 
+// A number of a table: the precision the tables have always had.
+std::string number_text(double v) {
+  char number[32];
+  std::snprintf(number, sizeof number, "%.10g", v);
+  return number;
+}
+
 std::string attribute_text(const H5::Attribute& a) {
   if (a.getTypeClass() == H5T_STRING) {
     std::string text;
@@ -142,9 +152,7 @@ std::string attribute_text(const H5::Attribute& a) {
   if (a.getTypeClass() == H5T_FLOAT && a.getSpace().getSimpleExtentNpoints() == 1) {
     double v = 0;
     a.read(H5::PredType::NATIVE_DOUBLE, &v);
-    char number[32];
-    std::snprintf(number, sizeof number, "%.10g", v);
-    return number;
+    return number_text(v);
   }
   if (a.getTypeClass() == H5T_INTEGER && a.getSpace().getSimpleExtentNpoints() == 1) {
     long long v = 0;
@@ -263,14 +271,53 @@ void write_atomically(const fs::path& path, const std::string& text) {
   if (ec) throw CommandError{kExitCantCreate, "cannot write " + path.string() + ": " + ec.message()};
 }
 
+// phi_max and the regime with what it is read from, computed again from the result's stored
+// window fields (/profiles, /maps) by this demctl's engine, with the observables options of
+// the case as submitted (the ones it leaves out take this build's defaults): how results run
+// before the analysis changed are brought to the current one without running them again.
+// The row says `reanalyzed` 1; a result without its fields keeps its values and says 0.
+void reanalyze(ResultAttributes& row, const Entry& e) {
+  row.summary["reanalyzed"] = "0";
+  try {
+    const dem::Scene scene = dem::service::scene_from_case(e.job.case_());
+    const dem::io::WindowFields w = dem::io::read_window_fields(e.result.string());
+    const dem::observables::ObservablesConfig& o = scene.observables;
+    const dem::observables::RegimeQuantities q = dem::observables::regime_quantities(
+        w.profiles, w.maps, scene.width, o.centre_half_width, o.phi_max_average, o.regime);
+    const auto put = [&row](const char* key, double v) { row.summary[key] = number_text(v); };
+    put("phi_max", q.phi_max);
+    put("z_phi_max", q.z_phi_max);
+    put("phi_max_bin", q.phi_max_bin);
+    put("z_phi_max_bin", q.z_phi_max_bin);
+    put("phi_max_average", o.phi_max_average);
+    put("bed_height", q.bed_height);
+    put("peak_height", q.peak_height);
+    put("phi_base", q.phi_base);
+    put("base_ratio", q.base_ratio);
+    put("phi_wall", q.phi_wall);
+    put("phi_core", q.phi_core);
+    put("wall_ratio", q.wall_ratio);
+    put("secondary_strength", q.secondary_strength);
+    row.summary["regime"] =
+        dem::observables::regime_name(dem::observables::classify(q, o.regime));
+    row.summary["reanalyzed"] = "1";
+  } catch (const dem::io::ResultFileError& error) {
+    std::fprintf(stderr, "demctl: %s: not reanalyzed: %s\n", e.name.c_str(), error.what());
+  } catch (const dem::service::CaseError& error) {
+    std::fprintf(stderr, "demctl: %s: not reanalyzed: its case: %s\n", e.name.c_str(),
+                 error.what());
+  }
+}
+
 // summary.csv and summary.json: one row per case, ended or not (state and end say which; the
 // result's columns are empty until it has ended), the case's axes and every /summary
 // attribute. Returns the number of cases that ended without succeeding.
-int write_tables(const std::vector<Entry>& entries, const fs::path& out) {
+int write_tables(const std::vector<Entry>& entries, const fs::path& out, bool reanalyzing = false) {
   std::vector<ResultAttributes> rows;
   std::set<std::string> keys;
   for (const Entry& e : entries) {
     ResultAttributes row = e.result.empty() ? ResultAttributes{} : read_result(e.result);
+    if (reanalyzing && !e.result.empty()) reanalyze(row, e);
     for (const auto& [key, value] : row.summary) keys.insert(key);
     rows.push_back(std::move(row));
   }
@@ -342,13 +389,13 @@ void print_case(const Entry& e) {
 // in `in`), the others listed with their state. Returns kExitFailed if some case ended
 // without succeeding, else 0.
 int tabulate_now(Session& s, std::vector<Entry>& entries, const fs::path& in,
-                 const fs::path& out, const char* what) {
+                 const fs::path& out, const char* what, bool reanalyzing = false) {
   for (Entry& e : entries) {
     refresh(s, e.job);
     collect(s, e, in, out);
     print_case(e);
   }
-  const int failed = write_tables(entries, out);
+  const int failed = write_tables(entries, out, reanalyzing);
   const Counts c = count(entries);
   std::printf("%s: %zu/%zu ended (%zu SUCCEEDED, %d not), %zu running, %zu queued; tables of "
               "every case so far in %s and summary.json%s\n",
@@ -510,7 +557,7 @@ int run_summarize(Session& s, const SummarizeOptions& options) {
   std::error_code ec;
   fs::create_directories(out, ec);
   if (ec) throw CommandError{kExitCantCreate, "cannot create " + out.string()};
-  return tabulate_now(s, entries, options.folder, out, "summarize");
+  return tabulate_now(s, entries, options.folder, out, "summarize", options.reanalyze);
 }
 
 }  // namespace demctl

@@ -29,6 +29,8 @@ struct SweepOptions {
 struct SummarizeOptions {
   std::filesystem::path folder;  // has jobs.csv (and results already fetched); only read
   std::filesystem::path out;     // tables and fetched results; empty: `folder`
+  // phi_max and the regime columns computed again from each result's window fields.
+  bool reanalyze = false;
 };
 
 // The cases of a sweep, named after their base and the values set.

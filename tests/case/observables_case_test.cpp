@@ -30,6 +30,7 @@ TEST(Observables, DefaultsAreTheDocumentedOnes) {
   EXPECT_EQ(o.steady.tolerance, 0.01);
   EXPECT_EQ(o.steady.windows, 3u);
   EXPECT_EQ(o.block_time, 5);
+  EXPECT_EQ(o.phi_max_average, 1);
 }
 
 TEST(Observables, ValuesAreMapped) {
@@ -37,7 +38,7 @@ TEST(Observables, ValuesAreMapped) {
       "[run]\nstop = \"until_steady\"\naverage_window = 150\n"
       "[observables]\nbin_height = 0.25\nmap_bin = 2\ncentre_half_width = 3\n"
       "snapshot_interval = 10\nprofile_interval = 1\nsteady_window = 30\n"
-      "steady_tolerance = 0.02\nsteady_windows = 4\nblock_time = 2\n")
+      "steady_tolerance = 0.02\nsteady_windows = 4\nblock_time = 2\nphi_max_average = 2\n")
                                                 .observables;
   EXPECT_EQ(o.stop, observables::StopMode::kUntilSteady);
   EXPECT_EQ(o.average_window, 150);
@@ -50,6 +51,7 @@ TEST(Observables, ValuesAreMapped) {
   EXPECT_EQ(o.steady.tolerance, 0.02);
   EXPECT_EQ(o.steady.windows, 4u);
   EXPECT_EQ(o.block_time, 2);
+  EXPECT_EQ(o.phi_max_average, 2);
 }
 
 TEST(Observables, ErrorsNameTheFieldAndTheRange) {
@@ -75,6 +77,8 @@ TEST(Observables, ErrorsNameTheFieldAndTheRange) {
                     "observables.steady_window", {"0.1 <= steady_window"});
   expect_case_error([] { scene_of("[observables]\nblock_time = 0\n"); },
                     "observables.block_time", {"0.1 <= block_time"});
+  expect_case_error([] { scene_of("[observables]\nphi_max_average = -1\n"); },
+                    "observables.phi_max_average", {"0 <= phi_max_average <= 100"});
   expect_case_error([] { scene_of("[observables]\nbin = 1\n"); }, "observables.bin");
 }
 

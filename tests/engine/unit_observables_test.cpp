@@ -316,7 +316,7 @@ TEST(Regime, RulesOnConstructedFields) {
   };
   {
     const Fields f = constructed(W, dense, 0);
-    const RegimeQuantities q = regime_quantities(f.p, f.m, W, 2, th);
+    const RegimeQuantities q = regime_quantities(f.p, f.m, W, 2, 1.0, th);
     report("unidirectional_bed_height", q.bed_height);
     EXPECT_NEAR(q.bed_height, 8, 1e-9);  // a uniform layer of height 8
     EXPECT_NEAR(q.base_ratio, 1, 1e-12);
@@ -325,20 +325,79 @@ TEST(Regime, RulesOnConstructedFields) {
   }
   {
     const Fields f = constructed(W, dense, 1.0);  // secondary speeds ~ 0.1-0.2 of v_x = 5
-    const RegimeQuantities q = regime_quantities(f.p, f.m, W, 2, th);
+    const RegimeQuantities q = regime_quantities(f.p, f.m, W, 2, 1.0, th);
     report("rolls_secondary_strength", q.secondary_strength);
     EXPECT_GT(q.secondary_strength, th.rolls_secondary_strength);
     EXPECT_EQ(classify(q, th), Regime::kRolls);
   }
   {
     const Fields f = constructed(W, inverted, 0);
-    const RegimeQuantities q = regime_quantities(f.p, f.m, W, 2, th);
+    const RegimeQuantities q = regime_quantities(f.p, f.m, W, 2, 1.0, th);
     report("supported_base_ratio", q.base_ratio);
     report("supported_peak_height", q.peak_height);
-    EXPECT_NEAR(q.z_phi_max, 5.75, 0.3);  // the bin nearest z = 6
+    EXPECT_NEAR(q.z_phi_max, 6, 0.3);  // the pair of bins about z = 6
     EXPECT_LT(q.base_ratio, th.supported_base_ratio);
     EXPECT_EQ(classify(q, th), Regime::kSupported);
   }
+  {
+    // The same core under a tall dilute cloud (phi 0.02 up to z = 80): the bed height
+    // h = 2 <z> is dominated by the cloud, so z_phi_max / h falls far below a quarter,
+    // yet the core still floats 6 D above a depleted base: supported.
+    const auto clouded = [&inverted](double z) { return z < 10 ? inverted(z) : z < 80 ? 0.02 : 0; };
+    Fields f = constructed(W, clouded, 0);
+    for (int k = 40; k < 160; ++k) {
+      const double z = (k + 0.5) * 0.5;
+      f.p.z.push_back(z);
+      f.p.centre.phi.push_back(clouded(z));
+      f.p.centre.vx.push_back(5);
+    }
+    const RegimeQuantities q = regime_quantities(f.p, f.m, W, 2, 1.0, th);
+    report("clouded_peak_height", q.peak_height);
+    report("clouded_bed_height", q.bed_height);
+    EXPECT_LT(q.peak_height, 0.25);
+    EXPECT_NEAR(q.z_phi_max, 6, 0.3);
+    EXPECT_EQ(classify(q, th), Regime::kSupported);
+  }
+  {
+    // A dense bed whose base is not depleted stays unidirectional however high its maximum.
+    const auto deep = [](double z) { return z < 20 ? 0.55 + 0.05 * std::exp(-(z - 12) * (z - 12)) : 0.0; };
+    const Fields f = constructed(W, deep, 0);
+    const RegimeQuantities q = regime_quantities(f.p, f.m, W, 2, 1.0, th);
+    EXPECT_GT(q.z_phi_max, th.supported_peak_z);
+    EXPECT_GT(q.base_ratio, th.supported_base_ratio);
+    EXPECT_EQ(classify(q, th), Regime::kUnidirectional);
+  }
+}
+
+TEST(Regime, PhiMaxOfALayeredBedIsItsPackingFractionNotTheDensestSlab) {
+  // Square layers one diameter apart with their centres a quarter of a 0.5 D bin off the bin
+  // edges (z = k + 0.75): the bins alternate between a slab through the middle of a layer
+  // and one through the gaps, while any mean over one layer spacing is the lattice's packing
+  // fraction pi/6 (one sphere per unit cell of volume 1).
+  ObservablesConfig c;  // bin_height 0.5
+  const int L = 10, W = 10, layers = 6;
+  GrainArrays g = cubic_lattice(L, W, layers, Vec3(0, 0, 0));
+  for (double& z : g.z) z += 0.25;
+  ProfileAccumulator acc(L, W, c);
+  acc.add(g, 0.0);
+  const HeightProfiles p = acc.profiles(0, 1);
+  const CrossSectionMaps m = acc.maps(0, 1);
+  const RegimeThresholds th;
+  // Middle slab of a sphere of radius 1/2, |s| <= 1/4, per unit area, over a bin of 1/2.
+  const double slab = theory_slab(0.5, -0.25, 0.25) / 0.5;
+  const RegimeQuantities one_diameter = regime_quantities(p, m, W, 2, 1.0, th);
+  report("layered_phi_max", one_diameter.phi_max);
+  report("layered_phi_max_bin", one_diameter.phi_max_bin);
+  EXPECT_NEAR(one_diameter.phi_max, kPi / 6, 1e-12);
+  EXPECT_NEAR(one_diameter.phi_max_bin, slab, 1e-12);
+  EXPECT_GT(one_diameter.phi_max_bin, 0.7);  // the layering peak the mean removes
+  // Over one bin the mean is the largest bin.
+  const RegimeQuantities one_bin = regime_quantities(p, m, W, 2, 0.5, th);
+  EXPECT_NEAR(one_bin.phi_max, slab, 1e-12);
+  EXPECT_EQ(one_bin.phi_max, one_bin.phi_max_bin);
+  EXPECT_EQ(one_bin.z_phi_max, one_bin.z_phi_max_bin);
+  // Over two layer spacings too, away from the top and bottom of the bed.
+  EXPECT_NEAR(regime_quantities(p, m, W, 2, 2.0, th).phi_max, kPi / 6, 1e-12);
 }
 
 }  // namespace

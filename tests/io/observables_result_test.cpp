@@ -10,7 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "dem/io/observables_file.hpp"
 #include "dem/io/result_writer.hpp"
+#include "dem/observables/regime.hpp"
 #include "dem/observables/flow_observer.hpp"
 #include "dem/simulation.hpp"
 
@@ -96,13 +98,16 @@ TEST(ObservablesResult, FileHasTheProfilesMapsSummaryAndSnapshots) {
   for (const char* a : {"V_L", "V_L_std", "V_L_stderr", "tau", "tau_error", "t_steady",
                         "phi_max", "z_phi_max", "window_begin", "window_end", "window_length",
                         "bed_height", "peak_height", "base_ratio", "wall_ratio",
-                        "secondary_strength"})
+                        "secondary_strength", "phi_max_bin", "z_phi_max_bin", "phi_max_average"})
     EXPECT_TRUE(summary.attrExists(a)) << a;
   const std::string regime = string_attribute(summary, "regime");
   EXPECT_TRUE(regime == "unidirectional" || regime == "rolls" || regime == "supported") << regime;
   EXPECT_EQ(string_attribute(summary, "stop"), "duration");
   EXPECT_NEAR(double_attribute(summary, "window_length"), 1.0, 1e-9);  // not steady: half the run
   EXPECT_GT(double_attribute(summary, "phi_max"), 0.1);
+  // A mean over bins is at most their largest.
+  EXPECT_LE(double_attribute(summary, "phi_max"), double_attribute(summary, "phi_max_bin"));
+  EXPECT_EQ(double_attribute(summary, "phi_max_average"), 1.0);
 
   const H5::Group snapshots = f.openGroup("snapshots");
   EXPECT_EQ(snapshots.getNumObjs(), 5u);  // t = 0, 0.5, 1, 1.5, 2
@@ -139,6 +144,61 @@ TEST(ObservablesResult, UntilSteadyEndIsWritten) {
   EXPECT_NEAR(double_attribute(summary, "t_steady"), 1.0, 1e-9);
   EXPECT_NEAR(double_attribute(summary, "window_length"), 1.0, 1e-9);
   EXPECT_EQ(string_attribute(summary, "stop"), "until_steady");
+  std::filesystem::remove(path);
+}
+
+// The window fields read back from the file are the ones the run averaged, bit for bit, and
+// the regime quantities computed from them again are the ones /summary holds: what
+// `demctl summarize --reanalyze` relies on. A file without them says which group is missing.
+TEST(ObservablesResult, WindowFieldsReadBackAreTheRunsAndGiveItsSummaryAgain) {
+  const Scene scene = small_scene();
+  const auto path = temp_file("fields.h5");
+  observables::FlowSummary ran;
+  {
+    Simulation sim(scene);
+    observables::FlowObserver flow(scene);
+    ResultWriter writer(path.string(), {.case_json = "{}", .code_version = "test",
+                                        .observables = &flow});
+    Observer* const observers[] = {&flow, &writer};
+    sim.run(observers);
+    ASSERT_EQ(writer.error(), "");
+    ran = flow.summary();
+  }
+  const WindowFields w = read_window_fields(path.string());
+  const auto same = [](const std::vector<double>& a, const std::vector<double>& b,
+                       const char* what) {
+    ASSERT_EQ(a.size(), b.size()) << what;
+    for (std::size_t k = 0; k < a.size(); ++k)  // NaN (a bin no grain reached) equals NaN
+      EXPECT_TRUE(a[k] == b[k] || (std::isnan(a[k]) && std::isnan(b[k]))) << what << " " << k;
+  };
+  EXPECT_EQ(w.profiles.bin_height, ran.profiles.bin_height);
+  EXPECT_EQ(w.profiles.samples, ran.profiles.samples);
+  same(w.profiles.z, ran.profiles.z, "z");
+  same(w.profiles.centre.phi, ran.profiles.centre.phi, "centre phi");
+  same(w.profiles.centre.vx, ran.profiles.centre.vx, "centre vx");
+  same(w.profiles.full_width.phi, ran.profiles.full_width.phi, "full width phi");
+  same(w.profiles.full_width.vz, ran.profiles.full_width.vz, "full width vz");
+  same(w.maps.y, ran.maps.y, "map y");
+  same(w.maps.phi, ran.maps.phi, "map phi");
+  same(w.maps.vy, ran.maps.vy, "map vy");
+  same(w.maps.vz, ran.maps.vz, "map vz");
+  const observables::ObservablesConfig& o = scene.observables;
+  const observables::RegimeQuantities q = observables::regime_quantities(
+      w.profiles, w.maps, scene.width, o.centre_half_width, o.phi_max_average, o.regime);
+  EXPECT_EQ(q.phi_max, ran.phi_max);
+  EXPECT_EQ(q.z_phi_max, ran.z_phi_max);
+  EXPECT_EQ(q.base_ratio, ran.quantities.base_ratio);
+  EXPECT_EQ(q.secondary_strength, ran.quantities.secondary_strength);
+  EXPECT_EQ(observables::classify(q, o.regime), ran.regime);
+
+  H5::H5File(path.string(), H5F_ACC_RDWR).unlink("maps");
+  try {
+    read_window_fields(path.string());
+    ADD_FAILURE() << "a file without /maps was read";
+  } catch (const ResultFileError& e) {
+    EXPECT_NE(std::string(e.what()).find(path.string() + ": no /maps"), std::string::npos)
+        << e.what();
+  }
   std::filesystem::remove(path);
 }
 

@@ -294,6 +294,43 @@ TEST_F(DemctlTest, SummaryEndColumnSaysWhichRunsReachedTheSteadyCriterion) {
   EXPECT_NE(json.find("\"end\": \"max_duration\""), std::string::npos) << json;
 }
 
+// summarize --reanalyze: phi_max and the regime computed again from each result's stored
+// window fields with the case's observables options. With the same analysis as the run's
+// (this build's), every reanalyzed column equals what the run wrote (the reader's round trip
+// is tested in io_observables_tests); phi_max_average = 0.5 (one bin) gives the largest bin.
+TEST_F(DemctlTest, SummarizeReanalyzeRecomputesPhiMaxAndTheRegimeFromTheStoredFields) {
+  DemdProcess demd({"--slots", "2"});
+  const fs::path out = file("sweep");
+  const ProcessResult swept = run_process(
+      {DEMCTL_PATH, "--server", demd.address(), "sweep", examples("quick.toml"), "--set",
+       "observables.phi_max_average=0.5,1", "-o", out.string()});
+  ASSERT_EQ(swept.exit_code, 0) << swept.output;
+  const Table ran = read_table(out / "summary.csv");
+  const std::string bin = "quick_phi_max_average0.5", diameter = "quick_phi_max_average1";
+  ASSERT_EQ(ran.size(), 2u) << read_text(out / "summary.csv");
+  EXPECT_EQ(ran.at(bin).at("phi_max"), ran.at(bin).at("phi_max_bin"));
+  // A mean of two bins is at most the larger.
+  EXPECT_LE(std::stod(ran.at(diameter).at("phi_max")),
+            std::stod(ran.at(diameter).at("phi_max_bin")));
+
+  const fs::path re = file("re");
+  const ProcessResult reanalyzed =
+      run_process({DEMCTL_PATH, "--server", demd.address(), "summarize", out.string(), "-o",
+                   re.string(), "--reanalyze"});
+  ASSERT_EQ(reanalyzed.exit_code, 0) << reanalyzed.output;
+  const Table again = read_table(re / "summary.csv");
+  for (const std::string& name : {bin, diameter}) {
+    EXPECT_EQ(again.at(name).at("reanalyzed"), "1") << name;
+    for (const char* key : {"phi_max", "z_phi_max", "phi_max_bin", "z_phi_max_bin",
+                            "phi_max_average", "base_ratio", "bed_height", "peak_height",
+                            "wall_ratio", "secondary_strength", "regime"})
+      EXPECT_EQ(again.at(name).at(key), ran.at(name).at(key)) << name << " " << key;
+  }
+  EXPECT_EQ(again.at(bin).at("phi_max_average"), "0.5");
+  // Without --reanalyze there is no such column.
+  EXPECT_EQ(ran.at(bin).count("reanalyzed"), 0u);
+}
+
 // While a sweep runs: --no-wait and summarize tabulate the cases that have ended without
 // waiting for the others; a cancelled case is kept until --retry-failed runs it again.
 TEST_F(DemctlTest, SweepNoWaitSummarizeAndRetryFailedWhileOtherCasesRun) {

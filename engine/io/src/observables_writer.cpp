@@ -106,8 +106,11 @@ void write_observables(H5::H5File& file, const observables::FlowSummary& s) {
     uint_attribute(g, "fit_points", s.fit.points);
     double_attribute(g, "phi_max", s.phi_max);
     double_attribute(g, "z_phi_max", s.z_phi_max);
+    double_attribute(g, "phi_max_average", s.phi_max_average);
     string_attribute(g, "regime", observables::regime_name(s.regime));
     const observables::RegimeQuantities& q = s.quantities;
+    double_attribute(g, "phi_max_bin", q.phi_max_bin);
+    double_attribute(g, "z_phi_max_bin", q.z_phi_max_bin);
     double_attribute(g, "bed_height", q.bed_height);
     double_attribute(g, "peak_height", q.peak_height);
     double_attribute(g, "phi_base", q.phi_base);

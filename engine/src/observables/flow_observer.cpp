@@ -262,9 +262,10 @@ FlowSummary FlowObserver::summary_locked() const {
     out.maps = profiles_.maps(-1e300, out.window_end);
   }
   out.quantities = regime_quantities(out.profiles, out.maps, width_, config_.centre_half_width,
-                                     config_.regime);
+                                     config_.phi_max_average, config_.regime);
   out.phi_max = out.quantities.phi_max;
   out.z_phi_max = out.quantities.z_phi_max;
+  out.phi_max_average = config_.phi_max_average;
   out.regime = classify(out.quantities, config_.regime);
   return out;
 }

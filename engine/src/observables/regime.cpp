@@ -17,16 +17,36 @@ const char* regime_name(Regime regime) {
 
 RegimeQuantities regime_quantities(const HeightProfiles& p, const CrossSectionMaps& m,
                                    double width, double centre_half_width,
-                                   const RegimeThresholds& th) {
+                                   double phi_max_average, const RegimeThresholds& th) {
   RegimeQuantities q;
   const auto& phi = p.centre.phi;
   double sum = 0, moment = 0;
   for (std::size_t k = 0; k < phi.size(); ++k) {
     sum += phi[k];
     moment += phi[k] * p.z[k];
-    if (phi[k] > q.phi_max) {
-      q.phi_max = phi[k];
-      q.z_phi_max = p.z[k];
+    if (phi[k] > q.phi_max_bin) {
+      q.phi_max_bin = phi[k];
+      q.z_phi_max_bin = p.z[k];
+    }
+  }
+  // phi_max from the running mean over phi_max_average: bins thinner than a grain resolve the
+  // layers of an ordered bed (0.5 D bins alternate ~0.56 / 0.81 there), and the largest bin is
+  // then a slab through one layer, not the packing fraction of the bed. The mean over one
+  // period of the layering is that packing fraction wherever the window sits.
+  const std::size_t n =
+      phi.empty() ? 0
+                  : std::clamp<std::size_t>(
+                        static_cast<std::size_t>(std::lround(phi_max_average / p.bin_height)), 1,
+                        phi.size());
+  for (std::size_t k = 0; k + n <= phi.size(); ++k) {
+    double window = 0, window_z = 0;
+    for (std::size_t j = k; j < k + n; ++j) {
+      window += phi[j];
+      window_z += p.z[j];
+    }
+    if (window / static_cast<double>(n) > q.phi_max) {
+      q.phi_max = window / static_cast<double>(n);
+      q.z_phi_max = window_z / static_cast<double>(n);
     }
   }
   if (sum <= 0) return q;
@@ -74,7 +94,7 @@ RegimeQuantities regime_quantities(const HeightProfiles& p, const CrossSectionMa
 
 Regime classify(const RegimeQuantities& q, const RegimeThresholds& th) {
   if (!(q.phi_max > 0) || !(q.bed_height > 0)) return Regime::kUnknown;
-  if (q.base_ratio < th.supported_base_ratio && q.peak_height > th.supported_peak_height)
+  if (q.base_ratio < th.supported_base_ratio && q.z_phi_max > th.supported_peak_z)
     return Regime::kSupported;
   if (q.secondary_strength > th.rolls_secondary_strength) return Regime::kRolls;
   return Regime::kUnidirectional;

@@ -259,6 +259,9 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   obs.bin_height = value_or(o.has_bin_height(), o.bin_height(), 0.5);
   check("observables.bin_height", "bin_height", obs.bin_height, Bound{0.01, true}, Bound{10, true},
         "D");
+  obs.phi_max_average = value_or(o.has_phi_max_average(), o.phi_max_average(), 1.0);
+  check("observables.phi_max_average", "phi_max_average", obs.phi_max_average, Bound{0, true},
+        Bound{100, true}, "D; bin_height or less: the largest single bin");
   obs.map_bin = value_or(o.has_map_bin(), o.map_bin(), 1.0);
   check("observables.map_bin", "map_bin", obs.map_bin, Bound{0.05, true}, Bound{s.width, true},
         "D; scene.width = " + format_number(s.width));

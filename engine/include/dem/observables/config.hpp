@@ -29,8 +29,11 @@ struct SteadyCriterion {
 struct RegimeThresholds {
   // Supported: phi(z) strongly inverted, i.e. phi near the base / phi_max below this ...
   double supported_base_ratio = 0.5;
-  // ... and the height of phi_max above the base / bed height above this.
-  double supported_peak_height = 0.25;
+  // ... and phi_max higher above the base than this, D ("its maximum well above the base",
+  // physics.md): twice base_layer, so the densest layer lies clear of the layer whose depletion
+  // base_ratio measures. A height, not a fraction of the bed height h: h = 2 <z> grows with the
+  // dilute cloud over a supported core (h = 36 with the core at 7.75 D, W = 34, H~ = 4, 50 deg).
+  double supported_peak_z = 4;
   // Rolls: rms secondary velocity / mean |v_x| above this (and not supported).
   double rolls_secondary_strength = 0.05;
   // Layers that measure depletion: phi over z in [0, base_layer] and y within wall_layer of a
@@ -46,6 +49,9 @@ struct ObservablesConfig {
   StopMode stop = StopMode::kDuration;
   double average_window = 300;     // sqrt(D/g): the study's averaging window (until_steady)
   double bin_height = 0.5;         // dz of the height profiles, D
+  // phi_max is read from phi(z) averaged over this height, D: one grain diameter, the period of
+  // the layering of an ordered bed (regime.hpp). bin_height or less: the largest single bin.
+  double phi_max_average = 1;
   double map_bin = 1;              // dy = dz of the (y, z) maps, D
   double centre_half_width = 2;    // centre region |y - W/2| <= this, D (the study's 2 D)
   double block_time = 5;           // profiles are summed in blocks of this time, sqrt(D/g)

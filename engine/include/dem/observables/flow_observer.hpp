@@ -55,7 +55,8 @@ struct FlowSummary {
   SaturationFit fit;           // V(t) = V_L (1 - exp(-t/tau)) over [first sample, window_end]
   HeightProfiles profiles;
   CrossSectionMaps maps;
-  double phi_max = 0, z_phi_max = 0;  // centre profile
+  double phi_max = 0, z_phi_max = 0;  // centre profile, averaged over phi_max_average
+  double phi_max_average = 0;         // D (ObservablesConfig)
   Regime regime = Regime::kUnknown;
   RegimeQuantities quantities;
   std::uint64_t grains_above_max_height = 0;  // grain-samples left out (config.max_height)

@@ -4,9 +4,13 @@
 // Quantities (centre profiles and the (y, z) map of the stationary window):
 //   bed_height        h = 2 sum phi(z) z / sum phi(z) (centre profile): twice the height of
 //                     the centre of volume, the height of a uniform layer with the same one
-//   phi_max, z_phi_max  the largest phi(z) of the centre profile and the height of its bin
-//   peak_height       z_phi_max / h (inversion: a dense bed has its maximum low, ~0.1-0.3;
-//                     a supported core floats at ~0.5 and above)
+//   phi_max, z_phi_max  the largest running mean of the centre phi(z) over phi_max_average
+//                     (ObservablesConfig, 1 D: the bins that mean covers, round(1 D / dz)),
+//                     and the mean height of those bins
+//   phi_max_bin, z_phi_max_bin  the largest single bin of the centre phi(z) and its height (in
+//                     an ordered bed, a slab through one layer of grains: for comparison)
+//   peak_height       z_phi_max / h (for the record; the rule reads z_phi_max itself, since h
+//                     grows with the dilute cloud above a supported core)
 //   phi_base          mean centre phi(z) over z in [0, base_layer]
 //   base_ratio        phi_base / phi_max (depletion at the base)
 //   phi_wall, phi_core  map phi averaged over the cells below h within wall_layer of either
@@ -15,7 +19,7 @@
 //   secondary_strength  sqrt(<v_y^2 + v_z^2>) / <|v_x|>, both phi-weighted means over the map
 //                     cells with phi >= min_phi: the strength of the mean secondary flow
 // Rules (thresholds in RegimeThresholds, defaults documented there):
-//   supported       if base_ratio < supported_base_ratio and peak_height > supported_peak_height
+//   supported       if base_ratio < supported_base_ratio and z_phi_max > supported_peak_z
 //   rolls           else if secondary_strength > rolls_secondary_strength
 //   unidirectional  otherwise
 #pragma once
@@ -32,15 +36,17 @@ const char* regime_name(Regime regime);
 
 struct RegimeQuantities {
   double bed_height = 0, phi_max = 0, z_phi_max = 0, peak_height = 0;
+  double phi_max_bin = 0, z_phi_max_bin = 0;
   double phi_base = 0, base_ratio = 0;
   double phi_wall = 0, phi_core = 0, wall_ratio = 0;
   double secondary_strength = 0;
 };
 
-// width: W; centre_half_width as for the profiles.
+// width: W; centre_half_width as for the profiles; phi_max_average: the height phi(z) is
+// averaged over before its maximum is read, D (ObservablesConfig::phi_max_average).
 RegimeQuantities regime_quantities(const HeightProfiles& profiles, const CrossSectionMaps& maps,
                                    double width, double centre_half_width,
-                                   const RegimeThresholds& thresholds);
+                                   double phi_max_average, const RegimeThresholds& thresholds);
 // kUnknown if there is nothing to read (no grain in the window).
 Regime classify(const RegimeQuantities& q, const RegimeThresholds& thresholds);
 
