@@ -310,14 +310,16 @@ int main(int argc, char** argv) {
           // The executor's state last: it is absent for local jobs and of any length.
           const std::string executor_state =
               j.executor_state().empty() ? "" : "  " + j.executor() + ": " + j.executor_state();
+          const std::string attempt =
+              j.attempt() > 1 ? "  (attempt " + std::to_string(j.attempt()) + ")" : "";
           if (s.mode == demctl::OutputMode::kJson)
             std::printf("%s\n", demctl::to_json(j).c_str());
           else
-            std::printf("%-40s %-10s t %9.3f / %-9.3f %7llu grains  %s%s\n", j.name().c_str(),
+            std::printf("%-40s %-10s t %9.3f / %-9.3f %7llu grains  %s%s%s\n", j.name().c_str(),
                         dem::v1::JobState_Name(j.state()).c_str(), j.progress().time(),
                         j.progress().end_time(),
                         static_cast<unsigned long long>(j.grain_count()),
-                        j.case_().name().c_str(), executor_state.c_str());
+                        j.case_().name().c_str(), attempt.c_str(), executor_state.c_str());
         }
         token = response.next_page_token();
       } while (!token.empty());

@@ -420,6 +420,12 @@ TEST_F(DemctlTest, SweepNoWaitSummarizeAndRetryFailedWhileOtherCasesRun) {
   const ProcessResult got = run_process({DEMCTL_PATH, "--server", demd.address(), "get", attempt});
   EXPECT_NE(got.output.find("attempt: 2 (retry of " + cancelled_job + ")"), std::string::npos)
       << got.output;
+  const ProcessResult listed = run_process({DEMCTL_PATH, "--server", demd.address(), "list"});
+  std::istringstream lines(listed.output);
+  bool shown = false;
+  for (std::string line; std::getline(lines, line);)
+    if (line.starts_with(attempt + " ")) shown = line.find("(attempt 2)") != std::string::npos;
+  EXPECT_TRUE(shown) << listed.output;
   run_process({DEMCTL_PATH, "--server", demd.address(), "cancel", attempt});
 
   // The same for one case: demctl submit --request-id ID --retry-failed.
