@@ -77,7 +77,7 @@ struct Simulation::Impl {
   // Tangential springs of grain/wall contacts, kWallCount per grain.
   std::vector<Vec3> wall_springs;
 
-  // Coefficients resolved once when all grains have the same mass.
+  // Coefficients resolved once when all grains have the same mass and radius.
   bool monodisperse = true;
   PairCoefficients grain_grain, grain_wall;
 
@@ -199,8 +199,10 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
   impl_ = std::make_unique<Impl>(scene_);
   impl_->wall_springs.assign(n * kWallCount, Vec3::Zero());
   impl_->loads.assign(n * kLoad, 0.0);
+  // Equal grains: one mass and one radius (the kernels then read neither per pair).
   impl_->monodisperse =
-      std::all_of(g.mass.begin(), g.mass.end(), [&](double m) { return m == g.mass.front(); });
+      std::all_of(g.mass.begin(), g.mass.end(), [&](double m) { return m == g.mass.front(); }) &&
+      std::all_of(g.radius.begin(), g.radius.end(), [&](double r) { return r == g.radius.front(); });
   const double m0 = n ? g.mass.front() : 1.0;
   impl_->grain_grain = scene_.grain_grain.resolve(m0 / 2);
   impl_->grain_wall = scene_.grain_wall.resolve(m0);
@@ -363,6 +365,9 @@ void Simulation::compute_forces_impl(bool advance) {
     const double* const wz = g.wz.data();
     const std::uint32_t* const partner = partners.data();
     const double period = length;
+    // Equal grains: no radius to gather per pair (two of the test's eight gathers).
+    const double uniform_radius = monodisperse && n ? radius[0] : 0.0;
+    const double uniform_reach = uniform_radius + uniform_radius;
     // The contacts of a row, summed here and added to the row's grain once the row is done (a
     // row's sum does not depend on which open pairs the list holds). No pair has j == i, and
     // rows come in order, so a grain's sum as j of earlier rows is complete before its own.
@@ -390,7 +395,7 @@ void Simulation::compute_forces_impl(bool advance) {
         const std::uint32_t k = k0 + p, i = pair_row[k], j = partner[k];
         const double rx = nearest_image(x[i] - x[j], period);
         const double ry = y[i] - y[j], rz = z[i] - z[j];
-        const double reach = radius[i] + radius[j];
+        const double reach = monodisperse ? uniform_reach : radius[i] + radius[j];
         const bool in_contact = rx * rx + ry * ry + rz * rz < reach * reach;
         touch[p] = in_contact;
         if constexpr (kGrainHistory) {
@@ -415,12 +420,13 @@ void Simulation::compute_forces_impl(bool advance) {
         const double inv_dist = 1 / dist;
         const double nx = rx * inv_dist, ny = ry * inv_dist, nz = rz * inv_dist;
         b.nx[q] = nx, b.ny[q] = ny, b.nz[q] = nz;
-        b.overlap[q] = radius[i] + radius[j] - dist;
+        const double ri = monodisperse ? uniform_radius : radius[i];
+        const double rj = monodisperse ? uniform_radius : radius[j];
+        b.overlap[q] = ri + rj - dist;
         // Without friction spins never change and only the normal part of the contact points'
         // relative velocity matters, which they do not touch.
         double vrx = vx[i] - vx[j], vry = vy[i] - vy[j], vrz = vz[i] - vz[j];
         if constexpr (kGrainFriction) {
-          const double ri = radius[i], rj = radius[j];
           const double sx = ri * wx[i] + rj * wx[j], sy = ri * wy[i] + rj * wy[j],
                        sz = ri * wz[i] + rj * wz[j];
           to_contact_points(vrx, vry, vrz, sx, sy, sz, nx, ny, nz);
