@@ -420,6 +420,8 @@ void Simulation::compute_forces_impl(bool advance) {
         const double inv_dist = 1 / dist;
         const double nx = rx * inv_dist, ny = ry * inv_dist, nz = rz * inv_dist;
         b.nx[q] = nx, b.ny[q] = ny, b.nz[q] = nz;
+        // The select leaves this loop scalar with GCC 12 (its vector form gathered radius[]):
+        // measured faster than the gathers, scene a 1.02-1.11x (docs/performance.md).
         const double ri = monodisperse ? uniform_radius : radius[i];
         const double rj = monodisperse ? uniform_radius : radius[j];
         b.overlap[q] = ri + rj - dist;
