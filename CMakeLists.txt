@@ -10,11 +10,19 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 # SIMD level: the default build targets the build machine (as GROMACS does); the container
-# image passes -DDEM_SIMD=portable. Every benchmark prints the level it was built with.
-set(DEM_SIMD "native" CACHE STRING "SIMD level: native or portable")
-set_property(CACHE DEM_SIMD PROPERTY STRINGS native portable)
+# image passes -DDEM_SIMD=portable (the x86-64 baseline, SSE2: any x86-64 machine). The x86-64
+# micro-architecture levels are in between: x86-64-v3 (AVX2, Haswell / Zen 1 and later) runs on
+# nearly every machine in service (docs/performance.md measures each level). Every benchmark
+# prints the level it was built with.
+set(DEM_SIMD "native" CACHE STRING "SIMD level: native, portable, x86-64-v2, x86-64-v3, x86-64-v4")
+set_property(CACHE DEM_SIMD PROPERTY STRINGS native portable x86-64-v2 x86-64-v3 x86-64-v4)
 if(DEM_SIMD STREQUAL "native")
   add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-march=native>)
+elseif(DEM_SIMD MATCHES "^x86-64-v[234]$")
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-march=${DEM_SIMD}>)
+elseif(NOT DEM_SIMD STREQUAL "portable")
+  message(FATAL_ERROR "DEM_SIMD=${DEM_SIMD}: expected native, portable, x86-64-v2, x86-64-v3 "
+                      "or x86-64-v4")
 endif()
 add_compile_options(-Wall -Wextra)
 
