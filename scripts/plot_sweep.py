@@ -2,13 +2,18 @@
 """Figures of a sweep (the summary.csv that `demctl sweep` writes): phi_max against theta for
 each holdup, the phase diagram of regimes in the (theta, H~) plane, and V_L / H~^(1/4) against
 sin(theta) with the straight line A sin(theta) + B fitted to it (coefficients with their
-standard errors, printed and written in the figure).
+standard errors, printed and written in the figure), over all holdups and for each holdup
+alone (whether the holdups fall on one line).
 
     /usr/bin/python3 scripts/plot_sweep.py SUMMARY.csv [-o OUTPUT_PREFIX] [--width W]
+                                           [--velocity window|fit]
 
 writes OUTPUT_PREFIX_phi_max.png, _regimes.png, _velocity.png and _fit.json (the prefix
 defaults to the CSV's path without .csv). Only SUCCEEDED rows with a V_L are used; --width
-keeps the rows of one gap. Needs python3-numpy and python3-matplotlib.
+keeps the rows of one gap. --velocity: V_L is the window mean (`V_L`, error `V_L_stderr`:
+default) or the fit of V(t) = V_L (1 - exp(-t/tau)) (`fit_V_L`, error `fit_V_L_error`), the
+better estimate when the window still sits on the transient's tail (docs/reproduction.md).
+Needs python3-numpy and python3-matplotlib.
 """
 import argparse
 import csv
@@ -64,7 +69,11 @@ def main():
     parser.add_argument("summary")
     parser.add_argument("-o", "--output", help="prefix of the output files")
     parser.add_argument("--width", type=float, help="only the cases of this gap W")
+    parser.add_argument("--velocity", choices=("window", "fit"), default="window",
+                        help="V_L from the window mean (default) or from the fit of V(t)")
     args = parser.parse_args()
+    value_key, error_key = ("V_L", "V_L_stderr") if args.velocity == "window" else \
+        ("fit_V_L", "fit_V_L_error")
     prefix = args.output or os.path.splitext(args.summary)[0]
     rows = load(args.summary, args.width)
     if not rows:
@@ -107,20 +116,35 @@ def main():
     # Rescaled limit velocity against sin(theta), with the fitted line.
     x = np.array([math.sin(math.radians(number(r, "inclination_deg"))) for r in rows])
     h = np.array([number(r, "holdup") for r in rows])
-    y = np.array([number(r, "V_L") for r in rows]) / h ** 0.25
-    err = np.array([number(r, "V_L_stderr") for r in rows]) / h ** 0.25
+    y = np.array([number(r, value_key) for r in rows]) / h ** 0.25
+    err = np.array([number(r, error_key) for r in rows]) / h ** 0.25
+    if not np.all(np.isfinite(y)):
+        sys.exit(f"{args.summary}: a SUCCEEDED case has no {value_key}")
     sigma = err if np.all(np.isfinite(err)) and np.all(err > 0) else None
     a, b, da, db = fit_line(x, y, sigma)
+    # The same line for each holdup alone: one line for all holds if these agree.
+    per_holdup = {}
+    for hv in holdups:
+        m = h == hv
+        if m.sum() >= 2:
+            ah, bh, dah, dbh = fit_line(x[m], y[m], None if sigma is None else sigma[m])
+            per_holdup[f"{hv:g}"] = {"A": ah, "A_error": dah, "B": bh, "B_error": dbh,
+                                     "cases": int(m.sum())}
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for hv in holdups:
         m = h == hv
-        ax.errorbar(x[m], y[m], yerr=None if sigma is None else err[m], fmt="o", capsize=3,
-                    label=f"H~ = {hv:g}")
+        bars = ax.errorbar(x[m], y[m], yerr=None if sigma is None else err[m], fmt="o",
+                           capsize=3, label=f"H~ = {hv:g}")
+        if f"{hv:g}" in per_holdup:
+            line = per_holdup[f"{hv:g}"]
+            xs_h = np.linspace(x[m].min(), x[m].max(), 20)
+            ax.plot(xs_h, line["A"] * xs_h + line["B"], ":", color=bars[0].get_color(),
+                    linewidth=1)
     xs = np.linspace(x.min(), x.max(), 50)
     ax.plot(xs, a * xs + b, "k--", label=f"A sin(theta) + B: A = {a:.2f} ± {da:.2f}, "
                                           f"B = {b:.2f} ± {db:.2f}")
     ax.set_xlabel("sin(theta)")
-    ax.set_ylabel("V_L / H~^(1/4)  (sqrt(gD) / D^(1/4))")
+    ax.set_ylabel(f"{value_key} / H~^(1/4)  (sqrt(gD) / D^(1/4))")
     ax.set_title(f"Rescaled limit velocity, {gap}")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -129,11 +153,15 @@ def main():
     plt.close(fig)
 
     fit = {"A": a, "A_error": da, "B": b, "B_error": db, "cases": len(rows), "widths": widths,
-           "weighted_by_V_L_stderr": sigma is not None}
+           "velocity": value_key, "weighted_by": error_key if sigma is not None else None,
+           "per_holdup": per_holdup}
     with open(prefix + "_fit.json", "w") as f:
         json.dump(fit, f, indent=2)
     print(f"V_L / H~^(1/4) = A sin(theta) + B: A = {a:.4f} ± {da:.4f}, B = {b:.4f} ± {db:.4f} "
-          f"({len(rows)} cases)")
+          f"({len(rows)} cases, {value_key})")
+    for hv, line in per_holdup.items():
+        print(f"  H~ = {hv}: A = {line['A']:.4f} ± {line['A_error']:.4f}, "
+              f"B = {line['B']:.4f} ± {line['B_error']:.4f} ({line['cases']} cases)")
     for suffix in ("_phi_max.png", "_regimes.png", "_velocity.png", "_fit.json"):
         print(prefix + suffix)
 

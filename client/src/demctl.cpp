@@ -215,6 +215,11 @@ int main(int argc, char** argv) {
   plot_cmd->add_option("--sweep", plot_options.sweep, "a sweep's summary.csv");
   plot_cmd->add_option("-o,--output", plot_options.output, "prefix of the figures");
   plot_cmd->add_option("--width", plot_options.width, "sweep: only the cases of this gap W");
+  plot_cmd->add_option("--velocity", plot_options.velocity,
+                       "sweep: V_L of the rescaled line from the window mean (window, the "
+                       "default: V_L, V_L_stderr) or from the fit of V(t) (fit: fit_V_L, "
+                       "fit_V_L_error)")
+      ->check(CLI::IsMember({"window", "fit"}));
   std::string state_source;
   bool state_initial = false;
   CLI::App* state_cmd = app.add_subcommand(

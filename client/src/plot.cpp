@@ -69,6 +69,7 @@ int run_plot(const PlotOptions& o) {
     std::vector<std::string> args = {o.sweep};
     if (!o.output.empty()) args.insert(args.end(), {"-o", o.output});
     if (o.width > 0) args.insert(args.end(), {"--width", std::to_string(o.width)});
+    args.insert(args.end(), {"--velocity", o.velocity});
     code = python(script("plot_sweep.py"), args);
   } else if (o.results.size() == 1) {
     std::vector<std::string> args = {o.results[0]};

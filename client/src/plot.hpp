@@ -13,6 +13,7 @@ struct PlotOptions {
   std::string sweep;                 // a sweep's summary.csv
   std::string output;                // prefix (one file, sweep) or PNG (several files)
   double width = 0;                  // sweep: only this gap (0: all)
+  std::string velocity = "window";   // sweep: V_L from the window mean or the fit ("fit")
 };
 
 int run_plot(const PlotOptions& options);
