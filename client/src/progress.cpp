@@ -91,19 +91,14 @@ void ProgressDisplay::sample(const dem::v1::Sample& s) {
 void ProgressDisplay::profiles(const dem::v1::Profiles& p) {
   // One line: where the bed is densest and how fast its top moves; the full profiles are in
   // the JSON output and in the result file.
-  double phi_max = 0, z_at_max = 0, vx_max = 0;
-  for (int k = 0; k < p.phi_size() && k < p.z_size(); ++k) {
-    if (p.phi(k) > phi_max) {
-      phi_max = p.phi(k);
-      z_at_max = p.z(k);
-    }
-    if (k < p.vx_size()) vx_max = std::max(vx_max, p.vx(k));
-  }
+  // phi_max as the server's analysis reads it (over observables.phi_max_average).
+  double vx_max = 0;
+  for (double vx : p.vx()) vx_max = std::max(vx_max, vx);
   finish();
   std::fprintf(out_,
                "profiles t %.3f: window [%.3f, %.3f]%s  phi_max %.3f at z %.2f  max v_x %.4f\n",
                p.time(), p.window_begin(), p.window_end(), p.steady() ? " steady" : "",
-               phi_max, z_at_max, vx_max);
+               p.phi_max(), p.z_phi_max(), vx_max);
   std::fflush(out_);
 }
 

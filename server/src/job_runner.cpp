@@ -49,6 +49,8 @@ dem::v1::Profiles to_proto(const dem::observables::LiveProfiles& p) {
   out.mutable_phi()->Add(p.phi.begin(), p.phi.end());
   out.mutable_vx_full_width()->Add(p.vx_full_width.begin(), p.vx_full_width.end());
   out.mutable_phi_full_width()->Add(p.phi_full_width.begin(), p.phi_full_width.end());
+  out.set_phi_max(p.phi_max);
+  out.set_z_phi_max(p.z_phi_max);
   return out;
 }
 

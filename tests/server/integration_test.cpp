@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -108,10 +109,16 @@ TEST(Integration, QuickCaseRunsToSucceededAndItsResultHasTheTimeSeries) {
       ++profiles;
       EXPECT_GT(e.profiles().z_size(), 0);
       EXPECT_EQ(e.profiles().phi_size(), e.profiles().z_size());
-      for (double phi : e.profiles().phi()) {
+      double largest_pair = 0;
+      for (int b = 0; b < e.profiles().phi_size(); ++b) {
+        const double phi = e.profiles().phi(b);
         EXPECT_GE(phi, 0.0);
         EXPECT_LT(phi, 0.75);
+        // The default phi_max: the largest mean of two adjacent 0.5 D bins (1 D).
+        if (b > 0) largest_pair = std::max(largest_pair, 0.5 * (phi + e.profiles().phi(b - 1)));
       }
+      if (e.profiles().phi_size() == 1) largest_pair = e.profiles().phi(0);
+      EXPECT_NEAR(e.profiles().phi_max(), largest_pair, 1e-12);
     }
     if (e.has_job()) states.push_back(e.job().state());
     if (e.has_sample()) {

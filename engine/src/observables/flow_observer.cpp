@@ -209,6 +209,9 @@ LiveProfiles FlowObserver::live_locked() const {
   live.z = std::move(p.z);
   live.vx = std::move(p.centre.vx);
   live.phi = std::move(p.centre.phi);
+  const ProfileMaximum peak = largest_mean(live.phi, live.z, p.bin_height, config_.phi_max_average);
+  live.phi_max = peak.value;
+  live.z_phi_max = peak.z;
   live.vx_full_width = std::move(p.full_width.vx);
   live.phi_full_width = std::move(p.full_width.phi);
   return live;

@@ -15,6 +15,31 @@ const char* regime_name(Regime regime) {
   return "unknown";
 }
 
+// A mean over bins thinner than a grain resolves the layers of an ordered bed (0.5 D bins
+// alternate ~0.56 / 0.81 there), and the largest bin is then a slab through one layer, not the
+// packing fraction of the bed; the mean over one period of the layering is that packing
+// fraction wherever the window sits.
+ProfileMaximum largest_mean(std::span<const double> phi, std::span<const double> z,
+                            double bin_height, double average) {
+  ProfileMaximum peak;
+  const std::size_t bins = std::min(phi.size(), z.size());
+  if (bins == 0) return peak;
+  const std::size_t n = std::clamp<std::size_t>(
+      static_cast<std::size_t>(std::lround(average / bin_height)), 1, bins);
+  for (std::size_t k = 0; k + n <= bins; ++k) {
+    double sum = 0, sum_z = 0;
+    for (std::size_t j = k; j < k + n; ++j) {
+      sum += phi[j];
+      sum_z += z[j];
+    }
+    if (sum / static_cast<double>(n) > peak.value) {
+      peak.value = sum / static_cast<double>(n);
+      peak.z = sum_z / static_cast<double>(n);
+    }
+  }
+  return peak;
+}
+
 RegimeQuantities regime_quantities(const HeightProfiles& p, const CrossSectionMaps& m,
                                    double width, double centre_half_width,
                                    double phi_max_average, const RegimeThresholds& th) {
@@ -29,26 +54,9 @@ RegimeQuantities regime_quantities(const HeightProfiles& p, const CrossSectionMa
       q.z_phi_max_bin = p.z[k];
     }
   }
-  // phi_max from the running mean over phi_max_average: bins thinner than a grain resolve the
-  // layers of an ordered bed (0.5 D bins alternate ~0.56 / 0.81 there), and the largest bin is
-  // then a slab through one layer, not the packing fraction of the bed. The mean over one
-  // period of the layering is that packing fraction wherever the window sits.
-  const std::size_t n =
-      phi.empty() ? 0
-                  : std::clamp<std::size_t>(
-                        static_cast<std::size_t>(std::lround(phi_max_average / p.bin_height)), 1,
-                        phi.size());
-  for (std::size_t k = 0; k + n <= phi.size(); ++k) {
-    double window = 0, window_z = 0;
-    for (std::size_t j = k; j < k + n; ++j) {
-      window += phi[j];
-      window_z += p.z[j];
-    }
-    if (window / static_cast<double>(n) > q.phi_max) {
-      q.phi_max = window / static_cast<double>(n);
-      q.z_phi_max = window_z / static_cast<double>(n);
-    }
-  }
+  const ProfileMaximum peak = largest_mean(phi, p.z, p.bin_height, phi_max_average);
+  q.phi_max = peak.value;
+  q.z_phi_max = peak.z;
   if (sum <= 0) return q;
   q.bed_height = 2 * moment / sum;
   q.peak_height = q.z_phi_max / q.bed_height;

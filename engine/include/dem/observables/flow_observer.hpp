@@ -40,6 +40,8 @@ struct LiveProfiles {
   std::vector<double> z;                    // bin centres, D
   std::vector<double> vx, phi;              // centre region
   std::vector<double> vx_full_width, phi_full_width;
+  // The centre phi(z)'s maximum as the summary reads it (phi_max_average, regime.hpp).
+  double phi_max = 0, z_phi_max = 0;
 };
 
 struct FlowSummary {

@@ -24,6 +24,7 @@
 //   unidirectional  otherwise
 #pragma once
 
+#include <span>
 #include <string>
 
 #include "dem/observables/config.hpp"
@@ -32,6 +33,15 @@
 namespace dem::observables {
 
 enum class Regime { kUnidirectional, kRolls, kSupported, kUnknown };
+
+// The largest mean of phi(z) over `average` (D: round(average / bin_height) consecutive bins, at
+// least one, at most all) and the mean height of those bins: phi_max and z_phi_max (zero for an
+// empty profile). Used for the summary and for the live profiles alike.
+struct ProfileMaximum {
+  double value = 0, z = 0;
+};
+ProfileMaximum largest_mean(std::span<const double> phi, std::span<const double> z,
+                            double bin_height, double average);
 const char* regime_name(Regime regime);
 
 struct RegimeQuantities {
