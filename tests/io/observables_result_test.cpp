@@ -145,6 +145,26 @@ TEST(ObservablesResult, UntilSteadyEndIsWritten) {
   EXPECT_NEAR(double_attribute(summary, "window_length"), 1.0, 1e-9);
   EXPECT_EQ(string_attribute(summary, "stop"), "until_steady");
   std::filesystem::remove(path);
+
+  // Steady at the last sample (the criterion passes at t = 1, the maximum time): no window is
+  // left after t_steady, so the run averages over the fallback window, the last
+  // min(average_window, half the run) = 0.5, and still says when it became steady.
+  scene.duration = 1.0;
+  const auto late = temp_file("steady_at_the_end.h5");
+  {
+    Simulation sim(scene);
+    observables::FlowObserver flow(scene);
+    ResultWriter writer(late.string(), {.case_json = "{}", .code_version = "test",
+                                        .observables = &flow});
+    Observer* const observers[] = {&flow, &writer};
+    sim.run(observers);
+    ASSERT_EQ(writer.error(), "");
+  }
+  const H5::Group late_summary = H5::H5File(late.string(), H5F_ACC_RDONLY).openGroup("summary");
+  EXPECT_NEAR(double_attribute(late_summary, "t_steady"), 1.0, 1e-9);
+  EXPECT_NEAR(double_attribute(late_summary, "window_begin"), 0.5, 1e-9);
+  EXPECT_NEAR(double_attribute(late_summary, "window_length"), 0.5, 1e-9);
+  std::filesystem::remove(late);
 }
 
 // The window fields read back from the file are the ones the run averaged, bit for bit, and

@@ -229,16 +229,20 @@ FlowSummary FlowObserver::summary_locked() const {
   if (time_.empty()) return out;
   const double t_first = time_.front(), t_last = time_.back();
   out.steady = detector_ && detector_->steady();
+  // The window of a run that never became steady: its last min(average_window, half the run).
+  const double fallback = std::min(config_.average_window, 0.5 * (t_last - t_first));
   if (out.steady) {
     out.t_steady = detector_->t_steady();
     out.window_begin = out.t_steady;
     out.window_end = config_.stop == StopMode::kUntilSteady
                          ? std::min(t_last, out.t_steady + config_.average_window)
                          : t_last;
+    // Steady too late for that much window before the run's end (at the last sample, none at
+    // all): the fallback window, which the criterion's own windows before t_steady overlap.
+    if (out.window_end - out.window_begin < fallback) out.window_begin = out.window_end - fallback;
   } else {
-    const double length = std::min(config_.average_window, 0.5 * (t_last - t_first));
     out.window_end = t_last;
-    out.window_begin = t_last - length;
+    out.window_begin = t_last - fallback;
   }
   const double eps = 1e-9 * std::max(1.0, std::abs(out.window_end));
   std::vector<double> v, ke;
