@@ -3,7 +3,12 @@
 #
 #   scripts/reproduce.sh BUILD [--data DIR] [--out DIR] [--port N] [--holdups 4,6,8]
 #                              [--thetas 20,...,50] [--base CASE] [--checkpoint-steps N]
-#                              [--slots N] [--set FIELD=VALUE]...
+#                              [--slots N] [--set FIELD=VALUE]... [--analysis DEMCTL]
+#
+# --analysis DEMCTL: a demctl of a later build than BUILD's (the analysis may have changed since
+# the sweep's engine was built): after each stage it tabulates the sweep again with
+# `summarize --reanalyze` into OUT/reanalyzed/ and draws the sweep figures from that table
+# (OUT/fig/reanalyzed_sweep_*, and _fitted_* with V_L from the fits). The runs are not touched.
 #
 # BUILD is a build folder holding server/demd and client/demctl (this script builds nothing:
 # a sweep must keep one engine from start to end). Run it again after it or its server was
@@ -14,6 +19,7 @@ set -euo pipefail
 
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=""
+analysis=""
 data=/work/sweep/data
 out=/work/sweep/w34
 port=50091
@@ -36,6 +42,7 @@ while (($#)); do
     --checkpoint-steps) checkpoint_steps=$2; shift 2 ;;
     --slots) slots=$2; shift 2 ;;
     --set) extra+=(--set "$2"); shift 2 ;;
+    --analysis) analysis=$2; shift 2 ;;
     -h|--help) usage ;;
     -*) echo "reproduce.sh: unknown option $1" >&2; usage ;;
     *) [[ -z $build ]] || usage; build=$1; shift ;;
@@ -45,9 +52,13 @@ done
 build=$(cd "$build" && pwd)
 demd=$build/server/demd
 demctl=$build/client/demctl
-for exe in "$demd" "$demctl"; do
+for exe in "$demd" "$demctl" ${analysis:+"$analysis"}; do
   [[ -x $exe ]] || { echo "reproduce.sh: no $exe (build it first)" >&2; exit 66; }
 done
+if [[ -n $analysis ]]; then
+  "$analysis" summarize --help 2>/dev/null | grep -q -- --reanalyze ||
+    { echo "reproduce.sh: $analysis has no summarize --reanalyze (db07134 or later)" >&2; exit 64; }
+fi
 mkdir -p "$data" "$out/fig"
 data=$(cd "$data" && pwd)
 out=$(cd "$out" && pwd)
@@ -113,6 +124,12 @@ plot_all() {
   done
   if [[ -s $out/summary.csv ]]; then
     "$demctl" plot --sweep "$out/summary.csv" -o "$out/fig/sweep" || say "plot --sweep failed"
+  fi
+  if [[ -n $analysis ]]; then
+    "$analysis" --server "$server" summarize "$out" -o "$out/reanalyzed" --reanalyze >/dev/null &&
+      "$analysis" plot --sweep "$out/reanalyzed/summary.csv" -o "$out/fig/reanalyzed_sweep" &&
+      "$analysis" plot --sweep "$out/reanalyzed/summary.csv" -o "$out/fig/reanalyzed_sweep_fitted" \
+          --velocity fit || say "reanalysis with $analysis failed (exit $?)"
   fi
 }
 
