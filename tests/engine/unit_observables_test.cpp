@@ -398,6 +398,13 @@ TEST(Regime, PhiMaxOfALayeredBedIsItsPackingFractionNotTheDensestSlab) {
   EXPECT_EQ(one_bin.z_phi_max, one_bin.z_phi_max_bin);
   // Over two layer spacings too, away from the top and bottom of the bed.
   EXPECT_NEAR(regime_quantities(p, m, W, 2, 2.0, th).phi_max, kPi / 6, 1e-12);
+  // Nothing to average: zero; no bin height (a profile never filled): the largest bin; a
+  // length beyond the profile: the mean of all of it.
+  EXPECT_EQ(largest_mean({}, {}, 0.5, 1).value, 0.0);
+  const std::vector<double> phi = {0.2, 0.6, 0.4}, z = {0.25, 0.75, 1.25};
+  EXPECT_EQ(largest_mean(phi, z, 0, 1).value, 0.6);
+  EXPECT_NEAR(largest_mean(phi, z, 0.5, 100).value, 0.4, 1e-15);
+  EXPECT_NEAR(largest_mean(phi, z, 0.5, 100).z, 0.75, 1e-15);
 }
 
 }  // namespace

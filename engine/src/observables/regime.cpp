@@ -24,8 +24,9 @@ ProfileMaximum largest_mean(std::span<const double> phi, std::span<const double>
   ProfileMaximum peak;
   const std::size_t bins = std::min(phi.size(), z.size());
   if (bins == 0) return peak;
+  const double ratio = bin_height > 0 ? average / bin_height : 1;  // 0: a profile without bins
   const std::size_t n = std::clamp<std::size_t>(
-      static_cast<std::size_t>(std::lround(average / bin_height)), 1, bins);
+      static_cast<std::size_t>(std::lround(std::min(ratio, 1e6))), 1, bins);
   for (std::size_t k = 0; k + n <= bins; ++k) {
     double sum = 0, sum_z = 0;
     for (std::size_t j = k; j < k + n; ++j) {
