@@ -62,18 +62,35 @@ Scene small_scene() {
   return s;
 }
 
+// Runs `scene` with its observables into a result file at `path`: how the run ended, its end
+// time, the observables' summary and the writer's error ("" if none).
+struct Ran {
+  RunEnd end{};
+  double time = 0;
+  observables::FlowSummary summary;
+  std::string writer_error;
+};
+Ran run_to_file(const Scene& scene, const std::filesystem::path& path) {
+  Simulation sim(scene);
+  observables::FlowObserver flow(scene);
+  ResultWriter writer(path.string(), {.case_json = "{}", .code_version = "test",
+                                      .observables = &flow});
+  Observer* const observers[] = {&flow, &writer};
+  Ran r;
+  r.end = sim.run(observers).end;
+  r.time = sim.time();
+  r.summary = flow.summary();
+  r.writer_error = writer.error();
+  return r;
+}
+
 TEST(ObservablesResult, FileHasTheProfilesMapsSummaryAndSnapshots) {
   const Scene scene = small_scene();
   const auto path = temp_file("observables.h5");
   {
-    Simulation sim(scene);
-    observables::FlowObserver flow(scene);
-    ResultWriter writer(path.string(), {.case_json = "{}", .code_version = "test",
-                                        .observables = &flow});
-    Observer* const observers[] = {&flow, &writer};
-    const RunOutcome outcome = sim.run(observers);
-    ASSERT_EQ(outcome.end, RunEnd::kDuration);
-    ASSERT_EQ(writer.error(), "");
+    const Ran r = run_to_file(scene, path);
+    ASSERT_EQ(r.end, RunEnd::kDuration);
+    ASSERT_EQ(r.writer_error, "");
   }
   H5::H5File f(path.string(), H5F_ACC_RDONLY);
   EXPECT_EQ(string_attribute(f, "end"), "duration");
@@ -127,17 +144,9 @@ TEST(ObservablesResult, UntilSteadyEndIsWritten) {
   scene.observables.steady.windows = 1;
   scene.observables.average_window = 1;
   const auto path = temp_file("until_steady.h5");
-  double end_time = 0;
-  {
-    Simulation sim(scene);
-    observables::FlowObserver flow(scene);
-    ResultWriter writer(path.string(), {.case_json = "{}", .code_version = "test",
-                                        .observables = &flow});
-    Observer* const observers[] = {&flow, &writer};
-    EXPECT_EQ(sim.run(observers).end, RunEnd::kSteadyWindowComplete);
-    end_time = sim.time();
-  }
-  EXPECT_NEAR(end_time, 2.0, 1e-9);  // windows [0, 0.5) and [0.5, 1) pass at t = 1, + 1
+  const Ran r = run_to_file(scene, path);
+  EXPECT_EQ(r.end, RunEnd::kSteadyWindowComplete);
+  EXPECT_NEAR(r.time, 2.0, 1e-9);  // windows [0, 0.5) and [0.5, 1) pass at t = 1, + 1
   H5::H5File f(path.string(), H5F_ACC_RDONLY);
   EXPECT_EQ(string_attribute(f, "end"), "steady_window_complete");
   const H5::Group summary = f.openGroup("summary");
@@ -151,15 +160,7 @@ TEST(ObservablesResult, UntilSteadyEndIsWritten) {
   // min(average_window, half the run) = 0.5, and still says when it became steady.
   scene.duration = 1.0;
   const auto late = temp_file("steady_at_the_end.h5");
-  {
-    Simulation sim(scene);
-    observables::FlowObserver flow(scene);
-    ResultWriter writer(late.string(), {.case_json = "{}", .code_version = "test",
-                                        .observables = &flow});
-    Observer* const observers[] = {&flow, &writer};
-    sim.run(observers);
-    ASSERT_EQ(writer.error(), "");
-  }
+  ASSERT_EQ(run_to_file(scene, late).writer_error, "");
   const H5::Group late_summary = H5::H5File(late.string(), H5F_ACC_RDONLY).openGroup("summary");
   EXPECT_NEAR(double_attribute(late_summary, "t_steady"), 1.0, 1e-9);
   EXPECT_NEAR(double_attribute(late_summary, "window_begin"), 0.5, 1e-9);
@@ -173,17 +174,9 @@ TEST(ObservablesResult, UntilSteadyEndIsWritten) {
 TEST(ObservablesResult, WindowFieldsReadBackAreTheRunsAndGiveItsSummaryAgain) {
   const Scene scene = small_scene();
   const auto path = temp_file("fields.h5");
-  observables::FlowSummary ran;
-  {
-    Simulation sim(scene);
-    observables::FlowObserver flow(scene);
-    ResultWriter writer(path.string(), {.case_json = "{}", .code_version = "test",
-                                        .observables = &flow});
-    Observer* const observers[] = {&flow, &writer};
-    sim.run(observers);
-    ASSERT_EQ(writer.error(), "");
-    ran = flow.summary();
-  }
+  const Ran r = run_to_file(scene, path);
+  ASSERT_EQ(r.writer_error, "");
+  const observables::FlowSummary& ran = r.summary;
   const WindowFields w = read_window_fields(path.string());
   const auto same = [](const std::vector<double>& a, const std::vector<double>& b,
                        const char* what) {
