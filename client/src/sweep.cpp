@@ -284,20 +284,9 @@ void reanalyze(ResultAttributes& row, const Entry& e) {
     const dem::observables::ObservablesConfig& o = scene.observables;
     const dem::observables::RegimeQuantities q = dem::observables::regime_quantities(
         w.profiles, w.maps, scene.width, o.centre_half_width, o.phi_max_average, o.regime);
-    const auto put = [&row](const char* key, double v) { row.summary[key] = number_text(v); };
-    put("phi_max", q.phi_max);
-    put("z_phi_max", q.z_phi_max);
-    put("phi_max_bin", q.phi_max_bin);
-    put("z_phi_max_bin", q.z_phi_max_bin);
-    put("phi_max_average", o.phi_max_average);
-    put("bed_height", q.bed_height);
-    put("peak_height", q.peak_height);
-    put("phi_base", q.phi_base);
-    put("base_ratio", q.base_ratio);
-    put("phi_wall", q.phi_wall);
-    put("phi_core", q.phi_core);
-    put("wall_ratio", q.wall_ratio);
-    put("secondary_strength", q.secondary_strength);
+    for (const dem::observables::NamedQuantity& n : dem::observables::named_quantities(q))
+      row.summary[n.name] = number_text(n.value);
+    row.summary["phi_max_average"] = number_text(o.phi_max_average);
     row.summary["regime"] =
         dem::observables::regime_name(dem::observables::classify(q, o.regime));
     row.summary["reanalyzed"] = "1";

@@ -164,18 +164,10 @@ void expect_same_summary(const FlowSummary& a, const FlowSummary& b) {
   expect_same("maps.vy", m.vy, n.vy);
   expect_same("maps.vz", m.vz, n.vz);
   EXPECT_EQ(m.samples, n.samples);
-  expect_same("phi_max", a.phi_max, b.phi_max);
-  expect_same("z_phi_max", a.z_phi_max, b.z_phi_max);
   EXPECT_EQ(a.regime, b.regime);
-  const observables::RegimeQuantities &r = a.quantities, &s = b.quantities;
-  expect_same("bed_height", r.bed_height, s.bed_height);
-  expect_same("peak_height", r.peak_height, s.peak_height);
-  expect_same("phi_base", r.phi_base, s.phi_base);
-  expect_same("base_ratio", r.base_ratio, s.base_ratio);
-  expect_same("phi_wall", r.phi_wall, s.phi_wall);
-  expect_same("phi_core", r.phi_core, s.phi_core);
-  expect_same("wall_ratio", r.wall_ratio, s.wall_ratio);
-  expect_same("secondary_strength", r.secondary_strength, s.secondary_strength);
+  const auto r = observables::named_quantities(a.quantities);
+  const auto o = observables::named_quantities(b.quantities);
+  for (std::size_t k = 0; k < r.size(); ++k) expect_same(r[k].name, r[k].value, o[k].value);
   EXPECT_EQ(a.grains_above_max_height, b.grains_above_max_height);
 }
 
@@ -350,7 +342,7 @@ TEST(FlowResume, TheReferenceBecomesSteadyAfterTheBlocksMerge) {
   test::report("t_end", static_cast<double>(ref.end_step) * 1e-3);
   test::report("V_L", s.velocity.mean);
   test::report("fit_tau", s.fit.tau);
-  test::report("phi_max", s.phi_max);
+  test::report("phi_max", s.quantities.phi_max);
   test::report("live_profiles", static_cast<double>(ref.live.size()));
   ASSERT_EQ(ref.outcome.end, RunEnd::kSteadyWindowComplete) << ref.outcome.message;
   ASSERT_TRUE(s.steady);

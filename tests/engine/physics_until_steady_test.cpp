@@ -53,7 +53,7 @@ TEST(UntilSteady, SmallFlowStopsWithTheSteadyWindowComplete) {
   report("V_L_stderr", s.velocity.stderr_mean);
   report("fit_V_L", s.fit.v_limit);
   report("fit_tau", s.fit.tau);
-  report("phi_max", s.phi_max);
+  report("phi_max", s.quantities.phi_max);
   report("secondary_strength", s.quantities.secondary_strength);
   report("base_ratio", s.quantities.base_ratio);
   std::cout << "regime " << observables::regime_name(s.regime) << ", end " << int(outcome.end)
@@ -65,8 +65,8 @@ TEST(UntilSteady, SmallFlowStopsWithTheSteadyWindowComplete) {
   EXPECT_LT(sim.time(), scene.duration);
   EXPECT_EQ(s.window_samples, 101u);  // 10 time units sampled every 0.1, both ends
   EXPECT_GT(s.velocity.mean, 2);  // it flows
-  EXPECT_GT(s.phi_max, 0.3);        // a bed
-  EXPECT_LT(s.phi_max, 0.75);
+  EXPECT_GT(s.quantities.phi_max, 0.3);        // a bed
+  EXPECT_LT(s.quantities.phi_max, 0.75);
   EXPECT_EQ(s.profiles.samples, 101u);  // profiles over the same window (a block starts there)
   EXPECT_NE(s.regime, observables::Regime::kUnknown);
 }

@@ -198,10 +198,10 @@ TEST(ObservablesResult, WindowFieldsReadBackAreTheRunsAndGiveItsSummaryAgain) {
   const observables::ObservablesConfig& o = scene.observables;
   const observables::RegimeQuantities q = observables::regime_quantities(
       w.profiles, w.maps, scene.width, o.centre_half_width, o.phi_max_average, o.regime);
-  EXPECT_EQ(q.phi_max, ran.phi_max);
-  EXPECT_EQ(q.z_phi_max, ran.z_phi_max);
-  EXPECT_EQ(q.base_ratio, ran.quantities.base_ratio);
-  EXPECT_EQ(q.secondary_strength, ran.quantities.secondary_strength);
+  const auto again = observables::named_quantities(q);
+  const auto written = observables::named_quantities(ran.quantities);
+  for (std::size_t k = 0; k < again.size(); ++k)
+    EXPECT_EQ(again[k].value, written[k].value) << again[k].name;
   EXPECT_EQ(observables::classify(q, o.regime), ran.regime);
 
   H5::H5File(path.string(), H5F_ACC_RDWR).unlink("maps");

@@ -104,21 +104,10 @@ void write_observables(H5::H5File& file, const observables::FlowSummary& s) {
     double_attribute(g, "tau_error", s.fit.tau_error);
     double_attribute(g, "fit_rms_residual", s.fit.rms_residual);
     uint_attribute(g, "fit_points", s.fit.points);
-    double_attribute(g, "phi_max", s.phi_max);
-    double_attribute(g, "z_phi_max", s.z_phi_max);
     double_attribute(g, "phi_max_average", s.phi_max_average);
     string_attribute(g, "regime", observables::regime_name(s.regime));
-    const observables::RegimeQuantities& q = s.quantities;
-    double_attribute(g, "phi_max_bin", q.phi_max_bin);
-    double_attribute(g, "z_phi_max_bin", q.z_phi_max_bin);
-    double_attribute(g, "bed_height", q.bed_height);
-    double_attribute(g, "peak_height", q.peak_height);
-    double_attribute(g, "phi_base", q.phi_base);
-    double_attribute(g, "base_ratio", q.base_ratio);
-    double_attribute(g, "phi_wall", q.phi_wall);
-    double_attribute(g, "phi_core", q.phi_core);
-    double_attribute(g, "wall_ratio", q.wall_ratio);
-    double_attribute(g, "secondary_strength", q.secondary_strength);
+    for (const observables::NamedQuantity& q : observables::named_quantities(s.quantities))
+      double_attribute(g, q.name, q.value);
     uint_attribute(g, "grains_above_max_height", s.grains_above_max_height);
   }
 }

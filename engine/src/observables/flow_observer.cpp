@@ -270,8 +270,6 @@ FlowSummary FlowObserver::summary_locked() const {
   }
   out.quantities = regime_quantities(out.profiles, out.maps, width_, config_.centre_half_width,
                                      config_.phi_max_average, config_.regime);
-  out.phi_max = out.quantities.phi_max;
-  out.z_phi_max = out.quantities.z_phi_max;
   out.phi_max_average = config_.phi_max_average;
   out.regime = classify(out.quantities, config_.regime);
   return out;

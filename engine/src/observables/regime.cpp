@@ -5,6 +5,21 @@
 
 namespace dem::observables {
 
+std::array<NamedQuantity, 12> named_quantities(const RegimeQuantities& q) {
+  return {{{"phi_max", q.phi_max},
+           {"z_phi_max", q.z_phi_max},
+           {"phi_max_bin", q.phi_max_bin},
+           {"z_phi_max_bin", q.z_phi_max_bin},
+           {"bed_height", q.bed_height},
+           {"peak_height", q.peak_height},
+           {"phi_base", q.phi_base},
+           {"base_ratio", q.base_ratio},
+           {"phi_wall", q.phi_wall},
+           {"phi_core", q.phi_core},
+           {"wall_ratio", q.wall_ratio},
+           {"secondary_strength", q.secondary_strength}}};
+}
+
 const char* regime_name(Regime regime) {
   switch (regime) {
     case Regime::kUnidirectional: return "unidirectional";

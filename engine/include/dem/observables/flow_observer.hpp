@@ -57,8 +57,7 @@ struct FlowSummary {
   SaturationFit fit;           // V(t) = V_L (1 - exp(-t/tau)) over [first sample, window_end]
   HeightProfiles profiles;
   CrossSectionMaps maps;
-  double phi_max = 0, z_phi_max = 0;  // centre profile, averaged over phi_max_average
-  double phi_max_average = 0;         // D (ObservablesConfig)
+  double phi_max_average = 0;  // D (ObservablesConfig): what quantities.phi_max averages over
   Regime regime = Regime::kUnknown;
   RegimeQuantities quantities;
   std::uint64_t grains_above_max_height = 0;  // grain-samples left out (config.max_height)

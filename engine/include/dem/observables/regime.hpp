@@ -24,6 +24,7 @@
 //   unidirectional  otherwise
 #pragma once
 
+#include <array>
 #include <span>
 #include <string>
 
@@ -51,6 +52,14 @@ struct RegimeQuantities {
   double phi_wall = 0, phi_core = 0, wall_ratio = 0;
   double secondary_strength = 0;
 };
+
+// The quantities under the names result files (/summary attributes) and sweep tables give them:
+// the one list a writer or a reader loops over, so that a new quantity is named in one place.
+struct NamedQuantity {
+  const char* name;
+  double value;
+};
+std::array<NamedQuantity, 12> named_quantities(const RegimeQuantities& q);
 
 // width: W; centre_half_width as for the profiles; phi_max_average: the height phi(z) is
 // averaged over before its maximum is read, D (ObservablesConfig::phi_max_average).
