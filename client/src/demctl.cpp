@@ -204,6 +204,11 @@ int main(int argc, char** argv) {
                           "this demctl's analysis and the case's observables options; the "
                           "result files are not changed (column reanalyzed: 1 done, 0 the file "
                           "has no fields)");
+  summarize_cmd->add_option("--set", summarize_options.sets,
+                            "FIELD=VALUE with --reanalyze: read the results again with this "
+                            "observables option changed (observables.* only, one value; column "
+                            "reanalysis_set), e.g. --set "
+                            "observables.regime.rolls_secondary_strength=0.02");
   summarize_cmd->footer("The columns are those of demctl sweep (see demctl sweep --help). "
                         "Exit: 0 every ended case SUCCEEDED, 1 some ended FAILED or CANCELLED, "
                         "66 no FOLDER/jobs.csv, 65 a malformed jobs.csv line.");

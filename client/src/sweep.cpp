@@ -63,6 +63,42 @@ void apply(dem::v1::Case& c, const std::string& path, const std::string& value) 
   }
 }
 
+// One field of a case set to one value (summarize --reanalyze --set).
+struct Assignment {
+  std::string path, value;
+};
+// How summarize --reanalyze reads results again: with each case's options, `sets` changed.
+struct Reanalysis {
+  bool on = false;
+  std::vector<Assignment> sets;
+};
+
+// summarize's --set: one value each, observables.* only (nothing is run again, so nothing else
+// can change), checked on a case of the study's scene before anything is fetched.
+Reanalysis reanalysis_of(const SummarizeOptions& options) {
+  Reanalysis r{options.reanalyze, {}};
+  if (!options.sets.empty() && !options.reanalyze)
+    throw CommandError{kExitUsage, "--set changes how results are read again: it needs --reanalyze"};
+  dem::v1::Case probe = dem::service::parse_case_toml("[scene]\ninclination_deg = 30\nholdup = 4\n",
+                                                      "summarize --set");
+  for (const std::string& text : options.sets) {
+    Axis axis = parse_set(text);
+    if (!axis.path.starts_with("observables."))
+      throw CommandError{kExitUsage, "--set " + text + ": summarize --reanalyze reads finished runs "
+                                     "again, so only observables.* options can change"};
+    if (axis.values.size() != 1)
+      throw CommandError{kExitUsage, "--set " + text + ": one value (a sweep over values is demctl sweep's)"};
+    apply(probe, axis.path, axis.values.front());
+    r.sets.push_back({axis.path, axis.values.front()});
+  }
+  try {
+    dem::service::scene_from_case(probe);
+  } catch (const dem::service::CaseError& e) {
+    throw CommandError{kExitDataError, std::string("--set: ") + e.what()};
+  }
+  return r;
+}
+
 std::string short_name(const std::string& path) {
   const auto dot = path.rfind('.');
   return dot == std::string::npos ? path : path.substr(dot + 1);
@@ -276,10 +312,19 @@ void write_atomically(const fs::path& path, const std::string& text) {
 // the case as submitted (the ones it leaves out take this build's defaults): how results run
 // before the analysis changed are brought to the current one without running them again.
 // The row says `reanalyzed` 1; a result without its fields keeps its values and says 0.
-void reanalyze(ResultAttributes& row, const Entry& e) {
+// `sets` (field path, value; observables.* only) change the case's options first, and the row
+// names them (reanalysis_set).
+void reanalyze(ResultAttributes& row, const Entry& e, const std::vector<Assignment>& sets) {
   row.summary["reanalyzed"] = "0";
   try {
-    const dem::Scene scene = dem::service::scene_from_case(e.job.case_());
+    dem::v1::Case c = e.job.case_();
+    std::string named;
+    for (const Assignment& a : sets) {
+      apply(c, a.path, a.value);
+      named += (named.empty() ? "" : ";") + a.path + "=" + a.value;
+    }
+    if (!sets.empty()) row.summary["reanalysis_set"] = named;
+    const dem::Scene scene = dem::service::scene_from_case(c);
     const dem::io::WindowFields w = dem::io::read_window_fields(e.result.string());
     const dem::observables::ObservablesConfig& o = scene.observables;
     const dem::observables::RegimeQuantities q = dem::observables::regime_quantities(
@@ -301,12 +346,13 @@ void reanalyze(ResultAttributes& row, const Entry& e) {
 // summary.csv and summary.json: one row per case, ended or not (state and end say which; the
 // result's columns are empty until it has ended), the case's axes and every /summary
 // attribute. Returns the number of cases that ended without succeeding.
-int write_tables(const std::vector<Entry>& entries, const fs::path& out, bool reanalyzing = false) {
+int write_tables(const std::vector<Entry>& entries, const fs::path& out,
+                 const Reanalysis& reanalysis = {}) {
   std::vector<ResultAttributes> rows;
   std::set<std::string> keys;
   for (const Entry& e : entries) {
     ResultAttributes row = e.result.empty() ? ResultAttributes{} : read_result(e.result);
-    if (reanalyzing && !e.result.empty()) reanalyze(row, e);
+    if (reanalysis.on && !e.result.empty()) reanalyze(row, e, reanalysis.sets);
     for (const auto& [key, value] : row.summary) keys.insert(key);
     rows.push_back(std::move(row));
   }
@@ -378,13 +424,13 @@ void print_case(const Entry& e) {
 // in `in`), the others listed with their state. Returns kExitFailed if some case ended
 // without succeeding, else 0.
 int tabulate_now(Session& s, std::vector<Entry>& entries, const fs::path& in,
-                 const fs::path& out, const char* what, bool reanalyzing = false) {
+                 const fs::path& out, const char* what, const Reanalysis& reanalysis = {}) {
   for (Entry& e : entries) {
     refresh(s, e.job);
     collect(s, e, in, out);
     print_case(e);
   }
-  const int failed = write_tables(entries, out, reanalyzing);
+  const int failed = write_tables(entries, out, reanalysis);
   const Counts c = count(entries);
   std::printf("%s: %zu/%zu ended (%zu SUCCEEDED, %d not), %zu running, %zu queued; tables of "
               "every case so far in %s and summary.json%s\n",
@@ -511,6 +557,7 @@ int run_sweep(Session& s, const SweepOptions& options) {
 }
 
 int run_summarize(Session& s, const SummarizeOptions& options) {
+  const Reanalysis reanalysis = reanalysis_of(options);
   const fs::path list_path = options.folder / "jobs.csv";
   std::ifstream list(list_path);
   if (!list)
@@ -546,7 +593,7 @@ int run_summarize(Session& s, const SummarizeOptions& options) {
   std::error_code ec;
   fs::create_directories(out, ec);
   if (ec) throw CommandError{kExitCantCreate, "cannot create " + out.string()};
-  return tabulate_now(s, entries, options.folder, out, "summarize", options.reanalyze);
+  return tabulate_now(s, entries, options.folder, out, "summarize", reanalysis);
 }
 
 }  // namespace demctl

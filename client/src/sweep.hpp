@@ -31,6 +31,8 @@ struct SummarizeOptions {
   std::filesystem::path out;     // tables and fetched results; empty: `folder`
   // phi_max and the regime columns computed again from each result's window fields.
   bool reanalyze = false;
+  // "observables.regime.rolls_secondary_strength=0.02": reanalyze with that option changed.
+  std::vector<std::string> sets;
 };
 
 // The cases of a sweep, named after their base and the values set.

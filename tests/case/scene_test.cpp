@@ -1,6 +1,7 @@
 // Validation of a Case into an engine Scene: defaults, ranges, materials, grains, limits.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <string>
@@ -79,8 +80,34 @@ TEST(Scene, OutOfRangeNamesFieldAndRange) {
   expect_case_error([] { scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin = 1.5\n"); },
                     "run.neighbor_skin", {"0 < neighbor_skin <= 1"});
   expect_case_error(
+      [] { scene_of(std::string(kMinimalToml) + "[observables.regime]\nsupported_base_ratio = 1.5\n"); },
+      "observables.regime.supported_base_ratio", {"0 < supported_base_ratio <= 1"});
+  expect_case_error(
+      [] { scene_of(std::string(kMinimalToml) + "[observables.regime]\nwall_layer = 20\n"); },
+      "observables.regime.wall_layer", {"wall_layer <= 17", "scene.width / 2"});
+  expect_case_error(
       [] { scene_of(std::string(kMinimalToml) + "[initial]\npacking_fraction = 0.6\n"); },
       "initial.packing_fraction", {"0 < packing_fraction <= 0.35"});
+}
+
+// The regime thresholds are options of ours ([observables.regime], docs/result-file.md): the
+// documented defaults when left out, the case's values when set.
+TEST(Scene, RegimeThresholdsDefaultAndSet) {
+  // supported_base_ratio, supported_peak_z, rolls_secondary_strength, base_layer, wall_layer,
+  // min_phi.
+  const auto expect = [](const observables::RegimeThresholds& t, std::array<double, 6> want) {
+    const std::array<double, 6> got = {t.supported_base_ratio, t.supported_peak_z,
+                                       t.rolls_secondary_strength, t.base_layer, t.wall_layer,
+                                       t.min_phi};
+    EXPECT_EQ(got, want);
+  };
+  expect(scene_of(kMinimalToml).observables.regime, {0.5, 4, 0.05, 2, 2, 0.05});
+  expect(scene_of(std::string(kMinimalToml) +
+                  "[observables.regime]\nsupported_base_ratio = 0.4\nsupported_peak_z = 3\n"
+                  "rolls_secondary_strength = 0.02\nbase_layer = 1.5\nwall_layer = 3\n"
+                  "min_phi = 0.1\n")
+             .observables.regime,
+         {0.4, 3, 0.02, 1.5, 3, 0.1});
 }
 
 TEST(Scene, LengthMustHoldThePeriodicImages) {

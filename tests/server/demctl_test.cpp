@@ -329,6 +329,39 @@ TEST_F(DemctlTest, SummarizeReanalyzeRecomputesPhiMaxAndTheRegimeFromTheStoredFi
   EXPECT_EQ(again.at(bin).at("phi_max_average"), "0.5");
   // Without --reanalyze there is no such column.
   EXPECT_EQ(ran.at(bin).count("reanalyzed"), 0u);
+
+  // Other thresholds, same fields: by the documented rule (supported first, then rolls if
+  // secondary_strength is above its threshold), a supported ratio no base can be under and a
+  // rolls threshold of 1e-12 make every case with any secondary flow rolls.
+  const std::string sets[] = {"observables.regime.supported_base_ratio=1e-9",
+                              "observables.regime.rolls_secondary_strength=1e-12"};
+  const fs::path th = file("thresholds");
+  const ProcessResult rethresholded =
+      run_process({DEMCTL_PATH, "--server", demd.address(), "summarize", out.string(), "-o",
+                   th.string(), "--reanalyze", "--set", sets[0], "--set", sets[1]});
+  ASSERT_EQ(rethresholded.exit_code, 0) << rethresholded.output;
+  const Table changed = read_table(th / "summary.csv");
+  for (const std::string& name : {bin, diameter}) {
+    const bool secondary = std::stod(ran.at(name).at("secondary_strength")) > 1e-12;
+    EXPECT_EQ(changed.at(name).at("regime"), secondary ? "rolls" : "unidirectional") << name;
+    EXPECT_EQ(changed.at(name).at("reanalysis_set"), sets[0] + ";" + sets[1]) << name;
+    EXPECT_EQ(changed.at(name).at("secondary_strength"), ran.at(name).at("secondary_strength"));
+  }
+  EXPECT_EQ(again.at(bin).count("reanalysis_set"), 0u);
+
+  // What summarize cannot do is refused before anything is read.
+  const auto refused = [&](std::vector<std::string> extra, int code, const std::string& says) {
+    std::vector<std::string> args = {DEMCTL_PATH, "--server", demd.address(), "summarize",
+                                     out.string(), "-o", file("refused").string()};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const ProcessResult r = run_process(args);
+    EXPECT_EQ(r.exit_code, code) << r.output;
+    EXPECT_NE(r.output.find(says), std::string::npos) << r.output;
+  };
+  refused({"--set", sets[1]}, 64, "needs --reanalyze");
+  refused({"--reanalyze", "--set", "scene.width=68"}, 64, "only observables.* options");
+  refused({"--reanalyze", "--set", "observables.regime.min_phi=2"}, 65,
+          "observables.regime.min_phi");
 }
 
 // While a sweep runs: --no-wait and summarize tabulate the cases that have ended without

@@ -262,6 +262,26 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   obs.phi_max_average = value_or(o.has_phi_max_average(), o.phi_max_average(), 1.0);
   check("observables.phi_max_average", "phi_max_average", obs.phi_max_average, Bound{0, true},
         Bound{100, true}, "D; bin_height or less: the largest single bin");
+  const dem::v1::RegimeThresholds& r = o.regime();
+  observables::RegimeThresholds& th = obs.regime;
+  th.supported_base_ratio =
+      value_or(r.has_supported_base_ratio(), r.supported_base_ratio(), th.supported_base_ratio);
+  check("observables.regime.supported_base_ratio", "supported_base_ratio",
+        th.supported_base_ratio, Bound{0, false}, Bound{1, true}, "phi_base / phi_max");
+  th.supported_peak_z = value_or(r.has_supported_peak_z(), r.supported_peak_z(), th.supported_peak_z);
+  check("observables.regime.supported_peak_z", "supported_peak_z", th.supported_peak_z,
+        Bound{0, true}, {}, "D");
+  th.rolls_secondary_strength = value_or(r.has_rolls_secondary_strength(),
+                                         r.rolls_secondary_strength(), th.rolls_secondary_strength);
+  check("observables.regime.rolls_secondary_strength", "rolls_secondary_strength",
+        th.rolls_secondary_strength, Bound{0, false}, {}, "rms (v_y, v_z) / mean |v_x|");
+  th.base_layer = value_or(r.has_base_layer(), r.base_layer(), th.base_layer);
+  check("observables.regime.base_layer", "base_layer", th.base_layer, Bound{0, false}, {}, "D");
+  th.wall_layer = value_or(r.has_wall_layer(), r.wall_layer(), th.wall_layer);
+  check("observables.regime.wall_layer", "wall_layer", th.wall_layer, Bound{0, false},
+        Bound{s.width / 2, true}, "D; at most scene.width / 2");
+  th.min_phi = value_or(r.has_min_phi(), r.min_phi(), th.min_phi);
+  check("observables.regime.min_phi", "min_phi", th.min_phi, Bound{0, true}, Bound{1, false}, "");
   obs.map_bin = value_or(o.has_map_bin(), o.map_bin(), 1.0);
   check("observables.map_bin", "map_bin", obs.map_bin, Bound{0.05, true}, Bound{s.width, true},
         "D; scene.width = " + format_number(s.width));

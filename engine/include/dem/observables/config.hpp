@@ -25,7 +25,7 @@ struct SteadyCriterion {
   double velocity_floor = 0.05;  // sqrt(gD): |V| below this counts as this for the relative test
 };
 
-// Thresholds of the regime classification (regime.hpp); to be tuned against the sweep.
+// Thresholds of the regime classification (regime.hpp); case options, [observables.regime].
 struct RegimeThresholds {
   // Supported: phi(z) strongly inverted, i.e. phi near the base / phi_max below this ...
   double supported_base_ratio = 0.5;
