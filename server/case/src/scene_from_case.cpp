@@ -277,7 +277,8 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
         th.rolls_secondary_strength, Bound{0, false}, {}, "rms (v_y, v_z) / mean |v_x|");
   th.base_layer = value_or(r.has_base_layer(), r.base_layer(), th.base_layer);
   check("observables.regime.base_layer", "base_layer", th.base_layer, Bound{0, false}, {}, "D");
-  th.wall_layer = value_or(r.has_wall_layer(), r.wall_layer(), th.wall_layer);
+  // 2 D, or half the width of a narrower channel (as centre_half_width).
+  th.wall_layer = value_or(r.has_wall_layer(), r.wall_layer(), std::min(th.wall_layer, s.width / 2));
   check("observables.regime.wall_layer", "wall_layer", th.wall_layer, Bound{0, false},
         Bound{s.width / 2, true}, "D; at most scene.width / 2");
   th.min_phi = value_or(r.has_min_phi(), r.min_phi(), th.min_phi);
