@@ -152,8 +152,9 @@ int main(int argc, char** argv) {
       for (auto& g : bed) g.velocity.setZero(), g.spin.setZero();
       // Written in cell order (z-major, as the neighbour list's cells): grains that touch are
       // near each other in memory, and a chute flow, which shears layers past each other in x,
-      // keeps that order for long. The engine never reorders grains itself (results must not
-      // depend on when the neighbour list was rebuilt), so the start state's order is the one.
+      // keeps that order for long. The engine reorders grains itself (run.sort_interval, by
+      // default when the run is built and every 1000 steps), so this order matters only to
+      // runs with sort_interval = 0.
       const double cell = 1.2;
       auto key = [&](const dem::GrainInit& g) {
         return std::tuple(std::floor(g.position.z() / cell), std::floor(g.position.y() / cell),

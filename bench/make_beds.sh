@@ -61,8 +61,9 @@ import h5py
 import numpy as np
 with h5py.File(sys.argv[1], "r") as f:
     g = np.array(f["/grains/final"])  # x y z vx vy vz wx wy wz d
-# Cell order (z-major), as dem-bench --write-settled writes beds: the engine keeps the start
-# state's memory order, so an unsorted state would time the cache, not the engine.
+# Cell order (z-major), as dem-bench --write-settled writes beds. The engine reorders grains
+# itself when a run is built and every run.sort_interval steps; this order matters only to runs
+# with sort_interval = 0 (docs/performance.md compares them).
 cell = 1.2
 order = np.lexsort((g[:, 0], np.floor(g[:, 1] / cell), np.floor(g[:, 2] / cell)))
 g = g[order]

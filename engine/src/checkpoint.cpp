@@ -80,6 +80,7 @@ SceneFingerprint scene_fingerprint(const Scene& scene) {
   h.add(scene.dt);
   h.add(scene.seed);
   h.add(scene.neighbor_skin);
+  h.add(scene.sort_interval);
   h.add(scene.max_overlap_fraction);
   SceneFingerprint f;
   f.hash = h.value();
@@ -159,6 +160,10 @@ std::uint64_t state_checksum(const SimulationState& s) {
   h.add(s.neighbor_pairs);
   h.add(s.spring_i);
   h.add(s.spring_j);
+  // Only a reordered state adds its ids, so checksums of files without them stay valid.
+  bool identity = true;
+  for (std::size_t k = 0; k < s.grain_id.size(); ++k) identity = identity && s.grain_id[k] == k;
+  if (!identity) h.add(s.grain_id);
   for (double v : {s.gravity_work, s.elastic, s.spring_energy, s.tangential_losses,
                    s.dissipated_normal_damping, s.dissipated_tangential_damping,
                    s.dissipated_sliding, s.initial_mechanical})

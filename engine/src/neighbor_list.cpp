@@ -170,6 +170,28 @@ void NeighborList::build(const GrainArrays& g) {
   }
 }
 
+std::vector<std::uint32_t> cell_order(const GrainArrays& g, double length, double width, double cell) {
+  const std::size_t n = g.size();
+  std::vector<std::uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  if (n == 0) return order;
+  double z_min = g.z[0], z_max = g.z[0];
+  for (std::size_t i = 0; i < n; ++i) z_min = std::min(z_min, g.z[i]), z_max = std::max(z_max, g.z[i]);
+  const std::int64_t nx = std::max<std::int64_t>(1, static_cast<std::int64_t>(length / cell));
+  const std::int64_t ny = std::max<std::int64_t>(1, static_cast<std::int64_t>(width / cell));
+  const std::int64_t nz = static_cast<std::int64_t>(std::min((z_max - z_min) / cell, 1e9)) + 1;
+  const double cx = length / static_cast<double>(nx), cy = width / static_cast<double>(ny);
+  std::vector<std::uint64_t> key(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::int64_t ix = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(g.x[i] / cx)), 0, nx - 1);
+    const std::int64_t iy = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(g.y[i] / cy)), 0, ny - 1);
+    const std::int64_t iz = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((g.z[i] - z_min) / cell)), 0, nz - 1);
+    key[i] = static_cast<std::uint64_t>((iy * nz + iz) * nx + ix);
+  }
+  std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return key[a] < key[b]; });
+  return order;
+}
+
 std::size_t NeighborList::bytes() const {
   std::size_t bytes = 0;
   auto add = [&bytes](const auto&... v) {

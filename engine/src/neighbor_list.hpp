@@ -12,6 +12,13 @@
 
 namespace dem {
 
+// The grains' indices in cell order: cells of side about `cell` taken
+// across the channel first (y), then up (z), then along it (x), ties by index. Grains stored in
+// this order have their partners close by in memory, and the contiguous ranges the threads own
+// are slabs across the channel (their shared boundary is the smallest plane of the channel,
+// H x L, and each holds the same mix of dense bed and dilute gas).
+std::vector<std::uint32_t> cell_order(const GrainArrays& g, double length, double width, double cell);
+
 class NeighborList {
  public:
   NeighborList(double length, double width, double skin) : length_(length), width_(width), skin_(skin) {}

@@ -4,6 +4,7 @@
 #include <bit>
 #include <chrono>
 #include <limits>
+#include <numeric>
 #include <cmath>
 #include <span>
 #include <sstream>
@@ -76,6 +77,13 @@ struct Simulation::Impl {
   void hold_all_springs() { spring_held.assign(spring_x.size(), 1); }
   // Tangential springs of grain/wall contacts, kWallCount per grain.
   std::vector<Vec3> wall_springs;
+  // The start state's index of the grain at each place in memory (Scene::sort_interval): what
+  // outputs and messages call the grain; places is its inverse.
+  std::vector<std::uint32_t> ids, places;
+  void index_places() {
+    places.resize(ids.size());
+    for (std::size_t k = 0; k < ids.size(); ++k) places[ids[k]] = static_cast<std::uint32_t>(k);
+  }
 
   // Coefficients resolved once when all grains have the same mass and radius.
   bool monodisperse = true;
@@ -210,6 +218,10 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
   impl_->dt_limit_grain = stability_limit(scene_.grain_grain, m_min / 2);
   impl_->dt_limit_wall = stability_limit(scene_.grain_wall, m_min);
 
+  impl_->ids.resize(n);
+  std::iota(impl_->ids.begin(), impl_->ids.end(), 0u);
+  impl_->index_places();
+  if (scene_.sort_interval > 0) reorder_grains();
   impl_->neighbors.build(g);
   for (auto* v : {&impl_->spring_x, &impl_->spring_y, &impl_->spring_z})
     v->assign(impl_->neighbors.partners().size(), 0.0);
@@ -230,6 +242,8 @@ std::uint64_t Simulation::total_steps() const {
 }
 
 std::uint64_t Simulation::neighbor_rebuilds() const { return impl_->neighbors.builds(); }
+std::span<const std::uint32_t> Simulation::grain_ids() const { return impl_->ids; }
+std::size_t Simulation::place_of(std::uint32_t id) const { return impl_->places.at(id); }
 std::size_t Simulation::contact_count() const { return impl_->contacts; }
 
 std::size_t Simulation::state_bytes() const {
@@ -245,11 +259,29 @@ std::size_t Simulation::state_bytes() const {
   return bytes + m.neighbors.bytes();
 }
 
+namespace {
+// +0 in all three components (a checkpoint keeps every other spring, -0 included).
+bool is_positive_zero(const Vec3& v) {
+  return v.x() == 0 && v.y() == 0 && v.z() == 0 && !std::signbit(v.x()) && !std::signbit(v.y()) &&
+         !std::signbit(v.z());
+}
+}  // namespace
+
 // Carries the springs of pairs still listed across a rebuild; a pair that left the list was
 // not in contact (its distance exceeds the skin) and loses its history.
 void Simulation::carry_contact_history() {
   const NeighborList& nl = impl_->neighbors;
-  const auto old_off = nl.previous_offsets(), old_part = nl.previous_partners();
+  Impl& m = *impl_;
+  carry_springs(nl.previous_offsets(), nl.previous_partners(), m.spring_x, m.spring_y, m.spring_z);
+}
+
+// The springs of the pairs of the old list (rows old_off, partners old_part, springs
+// old_s*, all in the current grain indices) that the new list holds too; the others are zero.
+void Simulation::carry_springs(std::span<const std::uint32_t> old_off,
+                               std::span<const std::uint32_t> old_part,
+                               std::span<const double> old_sx, std::span<const double> old_sy,
+                               std::span<const double> old_sz) {
+  const NeighborList& nl = impl_->neighbors;
   const auto off = nl.offsets(), part = nl.partners();
   Impl& m = *impl_;
   std::vector<double> sx(part.size(), 0.0), sy(part.size(), 0.0), sz(part.size(), 0.0);
@@ -262,7 +294,7 @@ void Simulation::carry_contact_history() {
       } else if (part[b] < old_part[a]) {
         ++b;
       } else {
-        sx[b] = m.spring_x[a], sy[b] = m.spring_y[a], sz[b] = m.spring_z[a];
+        sx[b] = old_sx[a], sy[b] = old_sy[a], sz[b] = old_sz[a];
         ++a, ++b;
       }
     }
@@ -271,6 +303,64 @@ void Simulation::carry_contact_history() {
   m.spring_y.swap(sy);
   m.spring_z.swap(sz);
   m.hold_all_springs();
+}
+
+// Puts the grains in memory in cell order (cell_order), with everything kept per grain; the
+// springs of the listed pairs are returned in the new indices (rows i < j, partners sorted), for
+// the build that must follow (step()). A pair whose grains swap order flips its spring:
+// the spring is i's tangential displacement relative to j.
+Simulation::PairSprings Simulation::reorder_grains() {
+  GrainArrays& g = grains_;
+  Impl& m = *impl_;
+  const std::size_t n = g.size();
+  double r_max = 0;
+  for (double r : g.radius) r_max = std::max(r_max, r);
+  // Cells of one diameter, not of the list's reach: the order must not depend on the skin, which
+  // changes no trajectory.
+  const std::vector<std::uint32_t> order = cell_order(g, scene_.length, scene_.width, 2 * r_max);
+  std::vector<std::uint32_t> rank(n);
+  for (std::size_t k = 0; k < n; ++k) rank[order[k]] = static_cast<std::uint32_t>(k);
+  auto permute = [&](auto& v, std::size_t per) {
+    auto out = v;
+    for (std::size_t k = 0; k < n; ++k)
+      for (std::size_t c = 0; c < per; ++c) out[k * per + c] = v[std::size_t{order[k]} * per + c];
+    v.swap(out);
+  };
+  for (auto* v : {&g.x, &g.y, &g.z, &g.vx, &g.vy, &g.vz, &g.wx, &g.wy, &g.wz, &g.radius, &g.mass,
+                  &g.inv_mass, &g.inv_inertia})
+    permute(*v, 1);
+  permute(m.ids, 1);
+  m.index_places();
+  permute(m.wall_springs, kWallCount);
+  permute(m.loads, kLoad);
+
+  PairSprings out;
+  const auto off = m.neighbors.offsets(), part = m.neighbors.partners();
+  if (off.size() != n + 1) return out;  // no list yet (construction)
+  struct Moved {
+    std::uint32_t i, j;
+    double x, y, z;
+  };
+  std::vector<Moved> moved;
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+      if (is_positive_zero(Vec3(m.spring_x[k], m.spring_y[k], m.spring_z[k]))) continue;
+      const std::uint32_t a = rank[i], b = rank[part[k]];
+      if (a < b)
+        moved.push_back({a, b, m.spring_x[k], m.spring_y[k], m.spring_z[k]});
+      else
+        moved.push_back({b, a, -m.spring_x[k], -m.spring_y[k], -m.spring_z[k]});
+    }
+  std::sort(moved.begin(), moved.end(),
+            [](const Moved& p, const Moved& q) { return p.i != q.i ? p.i < q.i : p.j < q.j; });
+  out.offsets.assign(n + 1, 0);
+  for (const Moved& p : moved) ++out.offsets[p.i + 1];
+  for (std::size_t i = 0; i < n; ++i) out.offsets[i + 1] += out.offsets[i];
+  for (const Moved& p : moved) {
+    out.partners.push_back(p.j);
+    out.x.push_back(p.x), out.y.push_back(p.y), out.z.push_back(p.z);
+  }
+  return out;
 }
 
 template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction>
@@ -821,7 +911,7 @@ void Simulation::step(std::uint64_t count) {
         const bool present[kWallCount] = {scene_.base, scene_.side_walls, scene_.side_walls};
         for (int w = 0; w < kWallCount; ++w)
           if (present[w] && distance[w] < g.radius[i])
-            fail("grain " + std::to_string(i) + " and " + kNames[w], "grain/wall", m.dt_limit_wall);
+            fail("grain " + std::to_string(m.ids[i]) + " and " + kNames[w], "grain/wall", m.dt_limit_wall);
       }
     }
     if (dt > m.dt_limit_grain) {
@@ -834,7 +924,7 @@ void Simulation::step(std::uint64_t count) {
           const double ry = g.y[i] - g.y[j], rz = g.z[i] - g.z[j];
           const double reach = g.radius[i] + g.radius[j];
           if (rx * rx + ry * ry + rz * rz < reach * reach)
-            fail("grain " + std::to_string(i) + " and grain " + std::to_string(j), "grain/grain",
+            fail("grain " + std::to_string(m.ids[i]) + " and grain " + std::to_string(m.ids[j]), "grain/grain",
                  m.dt_limit_grain);
         }
     }
@@ -859,7 +949,14 @@ void Simulation::step(std::uint64_t count) {
     // Displacements are taken to the nearest image: once u passes L/2 some grains wrap to -L/2
     // and the spread forces a build, so the bound never holds by accident.
     const double spread = n == 0 ? 0.0 : 0.5 * (moved.dx_max - moved.dx_min);
-    if (spread * spread + moved.dyz2_max > rebuild_distance2 || m.neighbors.builds() == 0) {
+    // Reordering falls on fixed steps, never on when the list happens to be rebuilt, so the
+    // trajectory stays a function of the scene alone.
+    if (scene_.sort_interval > 0 && step_ % scene_.sort_interval == 0) {
+      const PairSprings springs = reorder_grains();
+      m.neighbors.build(g);
+      carry_springs(springs.offsets, springs.partners, springs.x, springs.y, springs.z);
+      m.neighbors.release_previous();
+    } else if (spread * spread + moved.dyz2_max > rebuild_distance2 || m.neighbors.builds() == 0) {
       m.neighbors.build(g);
       carry_contact_history();
       m.neighbors.release_previous();
@@ -877,19 +974,28 @@ void Simulation::step(std::uint64_t count) {
 
 void Simulation::report_escape() const {
   const GrainArrays& g = grains_;
-  for (std::size_t i = 0; i < g.size(); ++i) {
-    std::ostringstream why;
-    why << describe(step_, time()) << ": grain " << i << " at (" << g.x[i] << ", " << g.y[i] << ", "
-        << g.z[i] << ") with velocity (" << g.vx[i] << ", " << g.vy[i] << ", " << g.vz[i] << "): ";
+  const std::vector<std::uint32_t>& ids = impl_->ids;
+  auto fault = [&](std::size_t i) -> const char* {
     if (!std::isfinite(g.x[i] + g.y[i] + g.z[i] + g.vx[i] + g.vy[i] + g.vz[i] + g.wx[i] +
                        g.wy[i] + g.wz[i]))
-      throw SimulationError(why.str() + "non-finite position, velocity or spin (the run blew up; "
-                                        "check dt against the collision time)");
-    if (!(g.x[i] >= 0 && g.x[i] < scene_.length))
-      throw SimulationError(why.str() + "moved more than the period L in one step");
-    if (scene_.base && g.z[i] < 0) throw SimulationError(why.str() + "went through the base");
-    if (scene_.side_walls && (g.y[i] < 0 || g.y[i] > scene_.width))
-      throw SimulationError(why.str() + "went through a side wall");
+      return "non-finite position, velocity or spin (the run blew up; check dt against the "
+             "collision time)";
+    if (!(g.x[i] >= 0 && g.x[i] < scene_.length)) return "moved more than the period L in one step";
+    if (scene_.base && g.z[i] < 0) return "went through the base";
+    if (scene_.side_walls && (g.y[i] < 0 || g.y[i] > scene_.width)) return "went through a side wall";
+    return nullptr;
+  };
+  // The faulty grain of lowest start-state index, whatever the memory order.
+  std::size_t worst = g.size();
+  for (std::size_t i = 0; i < g.size(); ++i)
+    if (fault(i) && (worst == g.size() || ids[i] < ids[worst])) worst = i;
+  if (worst < g.size()) {
+    const std::size_t i = worst;
+    std::ostringstream why;
+    why << describe(step_, time()) << ": grain " << ids[i] << " at (" << g.x[i] << ", " << g.y[i]
+        << ", " << g.z[i] << ") with velocity (" << g.vx[i] << ", " << g.vy[i] << ", " << g.vz[i]
+        << "): ";
+    throw SimulationError(why.str() + fault(i));
   }
   // Only reached if the sums overflowed without any single value being non-finite.
   throw SimulationError(describe(step_, time()) + ": velocities overflow (the run blew up)");
@@ -898,12 +1004,12 @@ void Simulation::report_escape() const {
 void Simulation::report_deep_overlap() const {
   const Impl& m = *impl_;
   std::ostringstream why;
-  why << describe(step_, time()) << ": overlap of grain " << m.deepest_i;
+  why << describe(step_, time()) << ": overlap of grain " << m.ids[m.deepest_i];
   if (m.deepest_j > UINT32_MAX - kWallCount) {
     static const char* kNames[kWallCount] = {"the base", "the side wall y = 0", "the side wall y = W"};
     why << " with " << kNames[UINT32_MAX - m.deepest_j];
   } else {
-    why << " and grain " << m.deepest_j;
+    why << " and grain " << m.ids[m.deepest_j];
   }
   why << " is " << m.deepest_overlap << " of a diameter, beyond the limit "
       << scene_.max_overlap_fraction << " (impact too fast for the stiffness, or dt too large)";
@@ -949,10 +1055,11 @@ std::vector<GrainInit> Simulation::grain_states() const {
   const GrainArrays& g = grains_;
   std::vector<GrainInit> out(g.size());
   for (std::size_t i = 0; i < g.size(); ++i) {
-    out[i].position = Vec3(g.x[i], g.y[i], g.z[i]);
-    out[i].velocity = Vec3(g.vx[i], g.vy[i], g.vz[i]);
-    out[i].spin = Vec3(g.wx[i], g.wy[i], g.wz[i]);
-    out[i].diameter = 2 * g.radius[i];
+    GrainInit& o = out[impl_->ids[i]];
+    o.position = Vec3(g.x[i], g.y[i], g.z[i]);
+    o.velocity = Vec3(g.vx[i], g.vy[i], g.vz[i]);
+    o.spin = Vec3(g.wx[i], g.wy[i], g.wz[i]);
+    o.diameter = 2 * g.radius[i];
   }
   return out;
 }
@@ -1060,10 +1167,6 @@ RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token
 
 namespace {
 
-bool is_positive_zero(const Vec3& v) {
-  return v.x() == 0 && v.y() == 0 && v.z() == 0 && !std::signbit(v.x()) && !std::signbit(v.y()) &&
-         !std::signbit(v.z());
-}
 
 // The scene the resumed simulation is first built from: the checkpoint's grains as its start
 // state (no random packing is drawn), after checking the checkpoint is of `scene` and whole.
@@ -1137,6 +1240,7 @@ SimulationState Simulation::checkpoint() const {
   s.x = g.x, s.y = g.y, s.z = g.z;
   s.vx = g.vx, s.vy = g.vy, s.vz = g.vz;
   s.wx = g.wx, s.wy = g.wy, s.wz = g.wz;
+  s.grain_id = m.ids;
   s.diameter.resize(n);
   for (std::size_t i = 0; i < n; ++i) s.diameter[i] = 2 * g.radius[i];  // exact: radius = d / 2
   std::vector<double>* const slots[kLoad] = {
@@ -1229,6 +1333,20 @@ void Simulation::restore(const SimulationState& s) {
   m.hold_all_springs();
   for (std::size_t k = 0; k < n * kWallCount; ++k)
     m.wall_springs[k] = Vec3(s.wall_spring_x[k], s.wall_spring_y[k], s.wall_spring_z[k]);
+  if (s.grain_id.empty()) {
+    std::iota(m.ids.begin(), m.ids.end(), 0u);
+  } else {
+    std::vector<bool> seen(n, false);
+    for (std::size_t k = 0; k < s.grain_id.size(); ++k) {
+      const std::uint32_t id = s.grain_id[k];
+      if (s.grain_id.size() != n || id >= n || seen[id])
+        throw SimulationError("checkpoint: grains/id is not a permutation of the " +
+                              std::to_string(n) + " grains (place " + std::to_string(k) + ")");
+      seen[id] = true;
+    }
+    m.ids = s.grain_id;
+  }
+  m.index_places();
 
   m.gravity_work = s.gravity_work;
   m.elastic = s.elastic;

@@ -30,6 +30,10 @@ TEST(Scene, DefaultsArePhysicsMdStudyValues) {
   EXPECT_EQ(s.sample_interval, 0.1);
   EXPECT_EQ(s.threads, 1u);
   EXPECT_EQ(s.neighbor_skin, 0.2);
+  EXPECT_EQ(s.sort_interval, 1000u);
+  EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nsort_interval = 0\n").sort_interval, 0u);
+  EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nsort_interval = 250\n").sort_interval,
+            250u);
   EXPECT_EQ(s.initial_packing_fraction, 0.3);
   EXPECT_EQ(s.polydispersity, 0);
   EXPECT_TRUE(s.initial_grains.empty());
@@ -92,6 +96,14 @@ TEST(Scene, OutOfRangeNamesFieldAndRange) {
 
 // The regime thresholds are options of ours ([observables.regime], docs/result-file.md): the
 // documented defaults when left out, the case's values when set.
+TEST(Scene, ALongNameIsRefused) {
+  dem::v1::Case c = parse_case_toml(kMinimalToml);
+  c.set_name(std::string(256, 'a'));
+  EXPECT_NO_THROW(scene_from_case(c));
+  c.set_name(std::string(1 << 20, 'a'));
+  expect_case_error([&] { scene_from_case(c); }, "name", {"1048576 bytes; at most 256"});
+}
+
 TEST(Scene, RegimeThresholdsDefaultAndSet) {
   // supported_base_ratio, supported_peak_z, rolls_secondary_strength, base_layer, wall_layer,
   // min_phi.

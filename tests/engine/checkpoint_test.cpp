@@ -43,6 +43,13 @@ std::uint64_t scene_steps(const Scene& s) {
   return static_cast<std::uint64_t>(std::llround(s.duration / s.dt));
 }
 
+// The state at the end of the scene's duration, uninterrupted.
+SimulationState final_state_of(const Scene& scene) {
+  Simulation sim(scene);
+  sim.step(scene_steps(scene));
+  return sim.checkpoint();
+}
+
 // Every number of the state, compared by bytes (== would call +0 and -0 equal).
 void expect_bitwise_equal(const SimulationState& a, const SimulationState& b) {
   EXPECT_EQ(a.step, b.step);
@@ -52,6 +59,7 @@ void expect_bitwise_equal(const SimulationState& a, const SimulationState& b) {
   EXPECT_EQ(a.contacts, b.contacts);
   EXPECT_EQ(a.spring_i, b.spring_i);
   EXPECT_EQ(a.spring_j, b.spring_j);
+  EXPECT_EQ(a.grain_id, b.grain_id);
   const auto same = [](const char* name, const std::vector<double>& u,
                        const std::vector<double>& v) {
     ASSERT_EQ(u.size(), v.size()) << name;
@@ -241,6 +249,14 @@ TEST(Checkpoint, TheCaseFlowsWithContactsAndRebuilds) {
   EXPECT_GT(ref.final_state.spring_i.size(), 20u);
   EXPECT_GT(ref.samples.back().mean_velocity.x(), 0.1);
   EXPECT_EQ(ref.samples.size(), 41u);
+  // The grains were reordered (every 1000 steps by default) and mixed by the flow: the resume
+  // tests below restore a memory order that is not the start state's.
+  const std::vector<std::uint32_t>& ids = ref.final_state.grain_id;
+  ASSERT_EQ(ids.size(), 300u);
+  std::size_t moved = 0;
+  for (std::size_t k = 0; k < ids.size(); ++k) moved += ids[k] != k;
+  test::report("grains_not_at_their_start_place", static_cast<double>(moved));
+  EXPECT_GT(moved, 100u);
 }
 
 TEST(Checkpoint, StopCheckpointResumeIsBitwiseIdentical) {
@@ -340,9 +356,7 @@ TEST(Checkpoint, TwoThreadsResumeIsBitwiseIdentical) {
   Scene scene = flowing_scene();
   scene.threads = 2;
   scene.duration = 0.6;
-  Simulation reference_run(scene);
-  reference_run.step(scene_steps(scene));
-  const SimulationState expected = reference_run.checkpoint();
+  const SimulationState expected = final_state_of(scene);
   test::report("neighbour_list_builds_two_threads", static_cast<double>(expected.neighbor_builds));
   EXPECT_GT(expected.neighbor_builds, 1u);  // rebuilt after both resume points
   for (const std::uint64_t at : {std::uint64_t{300}, std::uint64_t{3210}}) {
@@ -361,6 +375,29 @@ TEST(Checkpoint, TwoThreadsResumeIsBitwiseIdentical) {
     resumed.step(scene_steps(scene) - at);
     expect_bitwise_equal(resumed.checkpoint(), expected);
   }
+}
+
+// A file of an engine that never reordered grains has no grains/id: its order is the start
+// state's, and it resumes as such.
+TEST(Checkpoint, AFileWithoutGrainIdsResumesInStartOrder) {
+  Scene scene = flowing_scene();
+  scene.sort_interval = 0;
+  scene.duration = 0.2;
+  const SimulationState expected = final_state_of(scene);
+  const fs::path file = temp_path("no_ids.h5");
+  {
+    Simulation sim(scene);
+    sim.step(700);
+    SimulationState state = sim.checkpoint();
+    state.grain_id.clear();
+    io::write_checkpoint_file(file, state);
+  }
+  const SimulationState read = io::read_checkpoint_file(file);
+  EXPECT_TRUE(read.grain_id.empty());
+  Simulation resumed(scene, read);
+  resumed.step(scene_steps(scene) - 700);
+  expect_bitwise_equal(resumed.checkpoint(), expected);
+  for (std::size_t k = 0; k < resumed.grain_ids().size(); ++k) ASSERT_EQ(resumed.grain_ids()[k], k);
 }
 
 TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
@@ -400,6 +437,17 @@ TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
     ADD_FAILURE() << "accepted a torn state";
   } catch (const SimulationError& e) {
     EXPECT_NE(std::string(e.what()).find("vx has 299 values, expected 300"), std::string::npos)
+        << e.what();
+  }
+  // So is one whose grain ids are not a permutation (two places claim the same grain).
+  SimulationState twice = state;
+  ASSERT_EQ(twice.grain_id.size(), 300u);
+  twice.grain_id[1] = twice.grain_id[0];
+  try {
+    Simulation resumed(flowing_scene(), twice);
+    ADD_FAILURE() << "accepted grain ids that are not a permutation";
+  } catch (const SimulationError& e) {
+    EXPECT_NE(std::string(e.what()).find("grains/id is not a permutation"), std::string::npos)
         << e.what();
   }
 }

@@ -315,15 +315,17 @@ std::vector<LiveProfiles> live_after(const std::vector<LiveProfiles>& all, doubl
 
 // Where the kill test interrupts the reference, chosen from its trajectory (a chaotic flow:
 // any change of rounding in the engine moves t_steady and the end): the first periodic
-// checkpoint (every 4000 steps) after the steady state, a stop 1.45 time units later (between
+// checkpoint (every 2000 steps) after the steady state, a stop 1.45 time units later (between
 // two snapshots), and the snapshots on either side of the checkpoint (every 1.3, 1300 steps).
+// The steady window is 4000 steps, so the stop always falls before the end, wherever t_steady
+// lands on the grid of checkpoints.
 struct KillPoints {
   std::uint64_t checkpoint = 0, stop = 0, snapshot_before = 0, snapshot_after = 0;
 };
 KillPoints kill_points(const FlowRun& ref) {
   KillPoints k;
   const auto steady_step = static_cast<std::uint64_t>(std::llround(ref.summary.t_steady * 1e3));
-  k.checkpoint = (steady_step / 4000 + 1) * 4000;
+  k.checkpoint = (steady_step / 2000 + 1) * 2000;
   k.stop = k.checkpoint + 1450;
   k.snapshot_before = k.checkpoint / 1300 * 1300;
   k.snapshot_after = k.snapshot_before + 1300;
@@ -407,7 +409,7 @@ TEST(FlowResume, KillAfterSteadyResumesFromThePeriodicCheckpointBitwise) {
     StopAt stop(kStop);
     OnlyAt sink(checkpoint, kCheckpoint);
     Observer* obs[] = {&flow, &writer, &stop};
-    ASSERT_EQ(sim.run(obs, stop.source.get_token(), &sink, 4000).end, RunEnd::kCancelled);
+    ASSERT_EQ(sim.run(obs, stop.source.get_token(), &sink, 2000).end, RunEnd::kCancelled);
     ASSERT_EQ(sink.file.last_step(), kCheckpoint);
     EXPECT_TRUE(flow.steady());
   }

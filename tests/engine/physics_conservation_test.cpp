@@ -96,9 +96,10 @@ double pair_energy_error(double dt) {
   Simulation sim(elastic_pairs(dt));
   const GrainArrays& g = sim.grains();
   auto energy = [&](int k) {
-    const int a = 2 * k, b = 2 * k + 1;
+    // The pair's grains by their start index (the engine keeps them in its own memory order).
+    const std::size_t a = sim.place_of(2 * k), b = sim.place_of(2 * k + 1);
     double e = 0;
-    for (int i : {a, b}) e += 0.5 * g.mass[i] * (g.vx[i] * g.vx[i] + g.vy[i] * g.vy[i] + g.vz[i] * g.vz[i]);
+    for (std::size_t i : {a, b}) e += 0.5 * g.mass[i] * (g.vx[i] * g.vx[i] + g.vy[i] * g.vy[i] + g.vz[i] * g.vz[i]);
     const double r = Vec3(g.x[a] - g.x[b], g.y[a] - g.y[b], g.z[a] - g.z[b]).norm();
     if (r < 1) e += 0.5 * 2e5 * (1 - r) * (1 - r);
     return e;
@@ -173,29 +174,36 @@ TEST(Conservation, PeriodicSeamIndependence) {
   // x_i - x_j - L round((x_i - x_j)/L) then differ in their last bits. The pair order (and so
   // the summation order) is the same, as the neighbour rows are sorted by grain index. Those
   // 1e-16 differences are amplified by the dense bed's chaotic dynamics: over 1000 steps they
-  // stay far below 1e-10 of the mean velocity, which is the tolerance.
-  const Scene a = flowing_bed_scene();
-  Scene b = a;
-  const double shift = 3.3;
-  for (GrainInit& g : b.initial_grains) g.position.x() = std::fmod(g.position.x() + shift, a.length);
-  Simulation sa(a), sb(b);
-  ASSERT_GT(sa.contact_count(), 300u) << "the bed must be dense";
-  sa.step(1000);
-  sb.step(1000);
-  const Vec3 va = sa.sample().mean_velocity, vb = sb.sample().mean_velocity;
-  test::report("mean_vx", va.x());
-  test::report("relative_difference", (va - vb).norm() / va.norm());
-  EXPECT_GT(va.x(), 0.05) << "the bed must flow";
-  EXPECT_LT((va - vb).norm() / va.norm(), 1e-10);
-  // Positions agree too, once the shift is undone.
-  double worst = 0;
-  for (std::size_t i = 0; i < sa.grain_count(); ++i) {
-    double dx = sb.grains().x[i] - shift - sa.grains().x[i];
-    dx -= a.length * std::round(dx / a.length);
-    worst = std::max({worst, std::abs(dx), std::abs(sb.grains().z[i] - sa.grains().z[i])});
+  // stay far below 1e-10 of the mean velocity, which is the tolerance. With the grains reordered
+  // by cell (the default) the shifted bed's order, and so its summation order, differs too:
+  // rounding of the same size, under the same tolerance.
+  for (const std::uint64_t sort_interval : {std::uint64_t{0}, std::uint64_t{250}}) {
+    SCOPED_TRACE("sort_interval " + std::to_string(sort_interval));
+    Scene a = flowing_bed_scene();
+    a.sort_interval = sort_interval;
+    Scene b = a;
+    const double shift = 3.3;
+    for (GrainInit& g : b.initial_grains) g.position.x() = std::fmod(g.position.x() + shift, a.length);
+    Simulation sa(a), sb(b);
+    ASSERT_GT(sa.contact_count(), 300u) << "the bed must be dense";
+    sa.step(1000);
+    sb.step(1000);
+    const Vec3 va = sa.sample().mean_velocity, vb = sb.sample().mean_velocity;
+    test::report("mean_vx", va.x());
+    test::report("relative_difference", (va - vb).norm() / va.norm());
+    EXPECT_GT(va.x(), 0.05) << "the bed must flow";
+    EXPECT_LT((va - vb).norm() / va.norm(), 1e-10);
+    // Positions agree too, grain by grain (start index), once the shift is undone.
+    const std::vector<GrainInit> ga = sa.grain_states(), gb = sb.grain_states();
+    double worst = 0;
+    for (std::size_t i = 0; i < ga.size(); ++i) {
+      double dx = gb[i].position.x() - shift - ga[i].position.x();
+      dx -= a.length * std::round(dx / a.length);
+      worst = std::max({worst, std::abs(dx), std::abs(gb[i].position.z() - ga[i].position.z())});
+    }
+    test::report("max_position_difference", worst);
+    EXPECT_LT(worst, 1e-10);
   }
-  test::report("max_position_difference", worst);
-  EXPECT_LT(worst, 1e-10);
 }
 
 bool bitwise_equal(const std::vector<GrainInit>& a, const std::vector<GrainInit>& b) {
@@ -276,6 +284,7 @@ TEST(NeighbourList, BlockTranslationAlongThePeriodNeedsNoRebuild) {
   for (GrainInit& g : bed.grains) g.velocity = Vec3(3, 0, 0);  // D / sqrt(D/g)
   s.initial_grains = bed.grains;
   ASSERT_GT(bed.length / 2, 6.5) << "the translation must stay within half a period";
+  s.sort_interval = 0;  // reordering would rebuild on its own cadence: the rebuild test alone
   Simulation sim(s);
   sim.step(20000);  // 2 time units, 6 D
   test::report("neighbour_list_builds", static_cast<double>(sim.neighbor_rebuilds()));

@@ -30,7 +30,7 @@ struct Watch : Observer {
   std::vector<std::uint64_t> steps, rebuilds;
   std::vector<std::size_t> bytes;
   void on_sample(const Simulation& sim, const Sample& s) override {
-    z.push_back(sim.grains().z[grain]);
+    z.push_back(sim.grains().z[sim.place_of(static_cast<std::uint32_t>(grain))]);
     cpu.push_back(thread_cpu_seconds());
     steps.push_back(s.step);
     rebuilds.push_back(sim.neighbor_rebuilds());

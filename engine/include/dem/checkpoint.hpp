@@ -38,7 +38,7 @@ using ObserverData = std::map<std::string, std::vector<double>>;
 
 // What identifies the case a checkpoint belongs to. `hash` covers everything that changes the
 // trajectory (geometry, gravity, walls, grains and start state, materials, dt, seed, skin, the
-// overlap limit); duration, sample_interval and threads are left out, so that a run can be
+// overlap limit, the sort interval); duration, sample_interval and threads are left out, so that a run can be
 // resumed to go further. The other fields are there for readable refusals.
 struct SceneFingerprint {
   std::uint64_t hash = 0;
@@ -81,6 +81,10 @@ struct SimulationState {
   std::vector<double> x_at_build, y_at_build, z_at_build;
   std::uint64_t neighbor_builds = 0;
   std::uint64_t neighbor_pairs = 0;
+
+  // The start state's index of the grain at each place (Scene::sort_interval); empty means
+  // the identity (files of engines that never reordered).
+  std::vector<std::uint32_t> grain_id;
 
   // Grain/grain tangential springs (D) of the listed pairs i < j whose spring is not +0.
   std::vector<std::uint32_t> spring_i, spring_j;

@@ -50,6 +50,14 @@ struct Scene {
   double sample_interval = 0.1;   // sqrt(D/g)
   std::uint64_t seed = 1;
   double neighbor_skin = 0.2;     // Verlet skin, D
+  // Steps between reorderings of the grains in memory by cell (0: never; then the start
+  // state's order is kept). Grains mix as they flow, and in no spatial order the force loop
+  // reads its partners from all over memory and the threads' grain ranges overlap everywhere:
+  // a fixed cadence keeps them local. Reordering changes the order of the force sums (the
+  // trajectory at rounding level), so results are bitwise reproducible for a given interval
+  // and thread count, not across intervals; it never depends on when the list is rebuilt.
+  // Outputs (grain_states) keep the start state's order.
+  std::uint64_t sort_interval = 1000;
   unsigned threads = 1;
 
   // What a run measures beyond the samples, and how it ends (stop = duration or until_steady):

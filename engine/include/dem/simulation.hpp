@@ -68,7 +68,13 @@ class Simulation {
   const ObserverData& resumed_observer_data() const { return resumed_observer_data_; }
 
   const Scene& scene() const { return scene_; }
+  // The grains in the engine's memory order, which reordering (Scene::sort_interval) changes;
+  // grain_ids()[k] is the start state's index of the grain at place k. Sums over grains need
+  // neither; anything that follows one grain does (grain_states() is in start order).
   const GrainArrays& grains() const { return grains_; }
+  std::span<const std::uint32_t> grain_ids() const;
+  // The place in grains() of the grain of start-state index `id`.
+  std::size_t place_of(std::uint32_t id) const;
   std::size_t grain_count() const { return grains_.size(); }
   std::uint64_t step_count() const { return step_; }
   double time() const { return static_cast<double>(step_) * scene_.dt; }
@@ -85,7 +91,8 @@ class Simulation {
   // (capacities, scratch included): the memory a run needs per grain, whatever grains do.
   std::size_t state_bytes() const;
 
-  // The current state as a start state (positions, velocities, spins, diameters).
+  // The current state as a start state (positions, velocities, spins, diameters), in the
+  // start state's order.
   std::vector<GrainInit> grain_states() const;
 
  private:
@@ -94,6 +101,14 @@ class Simulation {
   template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction>
   void compute_forces_impl(bool advance);
   void carry_contact_history();
+  void carry_springs(std::span<const std::uint32_t> old_offsets,
+                     std::span<const std::uint32_t> old_partners, std::span<const double> old_x,
+                     std::span<const double> old_y, std::span<const double> old_z);
+  struct PairSprings {  // the non-zero springs of listed pairs, rows i < j
+    std::vector<std::uint32_t> offsets, partners;
+    std::vector<double> x, y, z;
+  };
+  PairSprings reorder_grains();
   [[noreturn]] void report_deep_overlap() const;
   std::string energy_balance_fault(const Sample& s) const;
   [[noreturn]] void report_escape() const;  // throws SimulationError naming the grain and the cause

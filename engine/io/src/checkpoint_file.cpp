@@ -200,6 +200,8 @@ void write_hdf5(const fs::path& path, const SimulationState& s) {
   };
   for (const DoubleArray& a : kDoubleArrays)
     write_array(group(a.group), a.name, H5::PredType::NATIVE_DOUBLE, s.*a.member);
+  // The start state's index of each grain (the arrays are in the engine's memory order).
+  if (!s.grain_id.empty()) write_array(groups[0], "id", H5::PredType::NATIVE_UINT32, s.grain_id);
   write_array(groups[2], "pair_i", H5::PredType::NATIVE_UINT32, s.spring_i);
   write_array(groups[2], "pair_j", H5::PredType::NATIVE_UINT32, s.spring_j);
   H5::Group observers = file.createGroup("observers");
@@ -286,6 +288,9 @@ SimulationState read_checkpoint_file(const fs::path& path) {
         r.array<std::uint32_t>(file, "springs/pair_i", H5::PredType::NATIVE_UINT32, springs);
     s.spring_j =
         r.array<std::uint32_t>(file, "springs/pair_j", H5::PredType::NATIVE_UINT32, springs);
+    // Absent in files of engines that never reordered grains: the identity then.
+    if (exists(file, "grains/id"))
+      s.grain_id = r.array<std::uint32_t>(file, "grains/id", H5::PredType::NATIVE_UINT32, n);
     for (const DoubleArray& a : kDoubleArrays) {
       const std::size_t expected =
           a.per_grain ? n : (std::strncmp(a.name, "wall", 4) == 0 ? 3 * n : springs);

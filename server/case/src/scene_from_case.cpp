@@ -197,6 +197,13 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   const dem::v1::Run& run = c.run();
   const dem::v1::Initial& initial = c.initial();
 
+  // The name travels with every job listed, so a page of jobs of megabyte names would exceed
+  // gRPC's message limit and break ListJobs for every client: a label, not a document.
+  constexpr std::size_t kMaxNameLength = 256;
+  if (c.name().size() > kMaxNameLength)
+    throw CaseError("name", std::to_string(c.name().size()) + " bytes; at most " +
+                                std::to_string(kMaxNameLength));
+
   // Geometry.
   s.length = value_or(sc.has_length(), sc.length(), 20.0);
   check("scene.length", "length", s.length, Bound{2, true}, {}, "D");
@@ -237,6 +244,7 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   s.neighbor_skin = value_or(run.has_neighbor_skin(), run.neighbor_skin(), 0.2);
   check("run.neighbor_skin", "neighbor_skin", s.neighbor_skin, Bound{0, false}, Bound{1, true},
         "D");
+  s.sort_interval = run.has_sort_interval() ? run.sort_interval() : 1000;
 
   // Run control and observables (engine/include/dem/observables/config.hpp).
   observables::ObservablesConfig& obs = s.observables;
