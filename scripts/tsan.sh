@@ -8,7 +8,8 @@
 #
 # First a canary with a race on purpose must be reported; then the engine tests that run two
 # threads (force loop with its spills onto the other thread's grains, walls, the fused kick and
-# drift, neighbour-list rebuilds and the partition after them, checkpoint and resume) must run
+# drift, neighbour-list rebuilds, threaded, and the partition after them, checkpoint and
+# resume) must run
 # without a report. Exit 0 only if both hold.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -38,9 +39,11 @@ echo "tsan.sh: canary race reported, as it must be"
 CC=clang CXX=clang++ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DDEM_SIMD=portable -DCMAKE_CXX_FLAGS="-fsanitize=thread" \
     -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=thread" > "$build/configure.log"
-cmake --build "$build" --target engine_physics_tests engine_checkpoint_tests
+cmake --build "$build" --target engine_physics_tests engine_checkpoint_tests engine_unit_tests
 threaded_physics='Reproducibility.SameCaseTwiceIsBitwiseIdentical'
 threaded_checkpoint='Checkpoint.TwoThreadsResumeIsBitwiseIdentical'
 "$build/tests/engine/engine_physics_tests" --gtest_filter="$threaded_physics"
 "$build/tests/engine/engine_checkpoint_tests" --gtest_filter="$threaded_checkpoint"
+# The neighbour-list build split between 2, 3 and 8 threads.
+"$build/tests/engine/engine_unit_tests" --gtest_filter='NeighbourList.HoldsExactlyThePairsWithinReachWhateverTheThreads'
 echo "tsan.sh: no data race in the engine's threaded tests"

@@ -6,6 +6,10 @@
 
 #include "periodic.hpp"
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 namespace dem {
 
 void NeighborList::build(const GrainArrays& g) {
@@ -69,94 +73,143 @@ void NeighborList::build(const GrainArrays& g) {
   // Each pair of cells once: a cell meets the cells of larger key, which are in its own layer
   // (z) or the next one. The two layers are looked up in dense (x, y) grids of cell numbers,
   // O(1) per neighbour and memory of one layer whatever the height grains fly to.
+  // Threads take contiguous runs of layers (balanced by grains), each with its own grids and
+  // pairs; the rows below sort each row's partners, so the list is the same whatever the
+  // number of threads.
   const std::size_t layer_size = static_cast<std::size_t>(nx * ny);
-  layer_grid_[0].assign(layer_size, kNoCell);
-  layer_grid_[1].assign(layer_size, kNoCell);
-  pairs_.clear();
-  pairs_.reserve(partners_.capacity() + partners_.capacity() / 8);  // about the last list's size
   const std::size_t cells = cell_keys_.size();
   auto layer_of = [&](std::size_t c) { return static_cast<std::int64_t>(cell_keys_[c] / layer_size); };
-  // A layer's cells are entered in a grid (cell number at its (x, y) place) for the layer's
-  // visit, then cleared: the grids are never swept whole.
-  auto enter = [&](std::vector<std::uint32_t>& grid, std::size_t from, std::size_t to) {
-    for (std::size_t c = from; c < to; ++c) grid[cell_keys_[c] % layer_size] = static_cast<std::uint32_t>(c);
-  };
-  auto clear = [&](std::vector<std::uint32_t>& grid, std::size_t from, std::size_t to) {
-    for (std::size_t c = from; c < to; ++c) grid[cell_keys_[c] % layer_size] = kNoCell;
-  };
-  auto test_cells = [&](std::size_t c, std::size_t d) {
-    for (std::uint32_t p = cell_start_[c]; p < cell_start_[c + 1]; ++p) {
-      const std::uint32_t i = order_[p];
-      const double xi = g.x[i], yi = g.y[i], zi = g.z[i], ri = g.radius[i] + skin_;
-      for (std::uint32_t q = (d == c ? p + 1 : cell_start_[d]); q < cell_start_[d + 1]; ++q) {
-        const std::uint32_t j = order_[q];
-        const double dx = nearest_image(xi - g.x[j], length_);
-        const double dy = yi - g.y[j], dz = zi - g.z[j];
-        const double reach = ri + g.radius[j];
-        if (dx * dx + dy * dy + dz * dz < reach * reach)
-          pairs_.emplace_back(std::min(i, j), std::max(i, j));
-      }
-    }
-  };
-  std::size_t layer_begin = 0;
-  while (layer_begin < cells) {
-    const std::int64_t iz = layer_of(layer_begin);
-    std::size_t layer_end = layer_begin;
-    while (layer_end < cells && layer_of(layer_end) == iz) ++layer_end;
-    std::size_t next_end = layer_end;
-    while (next_end < cells && layer_of(next_end) == iz + 1) ++next_end;
-    enter(layer_grid_[0], layer_begin, layer_end);
-    enter(layer_grid_[1], layer_end, next_end);
-    for (std::size_t c = layer_begin; c < layer_end; ++c) {
-      const std::uint64_t key = cell_keys_[c];
-      const std::int64_t ix = static_cast<std::int64_t>(key % nx);
-      const std::int64_t iy = static_cast<std::int64_t>((key / nx) % ny);
-      // Distinct neighbour columns in x and rows in y (with fewer than three cells across, a
-      // cell must not be visited twice).
-      std::int64_t cx3[3], cy3[3];
-      int ncx = 0, ncy = 0;
-      for (int d = -1; d <= 1; ++d) {
-        const std::int64_t jx = (ix + d + nx) % nx;
-        if (std::find(cx3, cx3 + ncx, jx) == cx3 + ncx) cx3[ncx++] = jx;
-        const std::int64_t jy = iy + d;
-        if (jy >= 0 && jy < ny) cy3[ncy++] = jy;
-      }
-      for (int layer = 0; layer < 2; ++layer) {
-        const std::vector<std::uint32_t>& grid = layer_grid_[layer];
-        for (int a = 0; a < ncy; ++a)
-          for (int b = 0; b < ncx; ++b) {
-            const std::uint32_t d = grid[static_cast<std::size_t>(cy3[a] * nx + cx3[b])];
-            if (d == kNoCell || (layer == 0 && d < c)) continue;  // each pair of cells once
-            test_cells(c, d);
-          }
-      }
-    }
-    clear(layer_grid_[0], layer_begin, layer_end);
-    clear(layer_grid_[1], layer_end, next_end);
-    layer_begin = layer_end;
+  layer_begins_.clear();
+  for (std::size_t c = 0; c < cells; ++c)
+    if (c == 0 || layer_of(c) != layer_of(c - 1)) layer_begins_.push_back(static_cast<std::uint32_t>(c));
+  layer_begins_.push_back(static_cast<std::uint32_t>(cells));
+  const std::size_t layers = layer_begins_.size() - 1;
+  const unsigned parts = static_cast<unsigned>(std::clamp<std::size_t>(threads_, 1, std::max<std::size_t>(layers, 1)));
+  // Part t: layers [first[t], first[t + 1]), cut where the grains before reach t n / parts.
+  std::vector<std::size_t> first(parts + 1, layers);
+  first[0] = 0;
+  for (unsigned t = 1; t < parts; ++t) {
+    const std::size_t target = n * t / parts;
+    std::size_t l = first[t - 1];
+    while (l < layers && cell_start_[layer_begins_[l]] < target) ++l;
+    first[t] = l;
   }
+  thread_pairs_.resize(parts);
+  thread_grids_.resize(2 * parts);
+  const std::size_t expected = partners_.capacity() + partners_.capacity() / 8;  // about the last list
+  auto scan = [&](unsigned t) {
+    std::vector<std::pair<std::uint32_t, std::uint32_t>>& pairs = thread_pairs_[t];
+    std::vector<std::uint32_t>* const grid = &thread_grids_[2 * t];
+    pairs.clear();
+    pairs.reserve(expected / parts + 64);
+    grid[0].assign(layer_size, kNoCell);
+    grid[1].assign(layer_size, kNoCell);
+    // A layer's cells are entered in a grid (cell number at its (x, y) place) for the layer's
+    // visit, then cleared: the grids are never swept whole.
+    auto enter = [&](std::vector<std::uint32_t>& g_, std::size_t from, std::size_t to) {
+      for (std::size_t c = from; c < to; ++c) g_[cell_keys_[c] % layer_size] = static_cast<std::uint32_t>(c);
+    };
+    auto clear = [&](std::vector<std::uint32_t>& g_, std::size_t from, std::size_t to) {
+      for (std::size_t c = from; c < to; ++c) g_[cell_keys_[c] % layer_size] = kNoCell;
+    };
+    auto test_cells = [&](std::size_t c, std::size_t d) {
+      for (std::uint32_t p = cell_start_[c]; p < cell_start_[c + 1]; ++p) {
+        const std::uint32_t i = order_[p];
+        const double xi = g.x[i], yi = g.y[i], zi = g.z[i], ri = g.radius[i] + skin_;
+        for (std::uint32_t q = (d == c ? p + 1 : cell_start_[d]); q < cell_start_[d + 1]; ++q) {
+          const std::uint32_t j = order_[q];
+          const double dx = nearest_image(xi - g.x[j], length_);
+          const double dy = yi - g.y[j], dz = zi - g.z[j];
+          const double reach = ri + g.radius[j];
+          if (dx * dx + dy * dy + dz * dz < reach * reach)
+            pairs.emplace_back(std::min(i, j), std::max(i, j));
+        }
+      }
+    };
+    for (std::size_t l = first[t]; l < first[t + 1]; ++l) {
+      const std::size_t layer_begin = layer_begins_[l], layer_end = layer_begins_[l + 1];
+      const std::int64_t iz = layer_of(layer_begin);
+      const std::size_t next_end =
+          l + 1 < layers && layer_of(layer_end) == iz + 1 ? layer_begins_[l + 2] : layer_end;
+      enter(grid[0], layer_begin, layer_end);
+      enter(grid[1], layer_end, next_end);
+      for (std::size_t c = layer_begin; c < layer_end; ++c) {
+        const std::uint64_t key = cell_keys_[c];
+        const std::int64_t ix = static_cast<std::int64_t>(key % nx);
+        const std::int64_t iy = static_cast<std::int64_t>((key / nx) % ny);
+        // Distinct neighbour columns in x and rows in y (with fewer than three cells across, a
+        // cell must not be visited twice).
+        std::int64_t cx3[3], cy3[3];
+        int ncx = 0, ncy = 0;
+        for (int d = -1; d <= 1; ++d) {
+          const std::int64_t jx = (ix + d + nx) % nx;
+          if (std::find(cx3, cx3 + ncx, jx) == cx3 + ncx) cx3[ncx++] = jx;
+          const std::int64_t jy = iy + d;
+          if (jy >= 0 && jy < ny) cy3[ncy++] = jy;
+        }
+        for (int layer = 0; layer < 2; ++layer) {
+          const std::vector<std::uint32_t>& lg = grid[layer];
+          for (int a = 0; a < ncy; ++a)
+            for (int b = 0; b < ncx; ++b) {
+              const std::uint32_t d = lg[static_cast<std::size_t>(cy3[a] * nx + cx3[b])];
+              if (d == kNoCell || (layer == 0 && d < c)) continue;  // each pair of cells once
+              test_cells(c, d);
+            }
+        }
+      }
+      clear(grid[0], layer_begin, layer_end);
+      clear(grid[1], layer_end, next_end);
+    }
+  };
+#ifdef _OPENMP
+  if (parts > 1) {
+#pragma omp parallel num_threads(parts)
+    scan(static_cast<unsigned>(omp_get_thread_num()));
+  } else {
+    scan(0);
+  }
+#else
+  for (unsigned t = 0; t < parts; ++t) scan(t);
+#endif
 
   // Rows by the lower index, partners sorted: a counting sort, then each row sorted.
   row_count_.assign(n + 1, 0);
-  for (const auto& [i, j] : pairs_) ++row_count_[i + 1];
+  for (const auto& pairs : thread_pairs_)
+    for (const auto& [i, j] : pairs) ++row_count_[i + 1];
   offsets_.resize(n + 1);
   std::partial_sum(row_count_.begin(), row_count_.end(), offsets_.begin());
-  partners_.resize(pairs_.size());
+  partners_.resize(offsets_[n]);
   std::copy(offsets_.begin(), offsets_.end() - 1, row_count_.begin());
-  for (const auto& [i, j] : pairs_) partners_[row_count_[i]++] = j;
+  for (const auto& pairs : thread_pairs_)
+    for (const auto& [i, j] : pairs) partners_[row_count_[i]++] = j;
   pair_rows_.resize(partners_.size());
-  for (std::size_t i = 0; i < n; ++i) {
-    std::sort(partners_.begin() + offsets_[i], partners_.begin() + offsets_[i + 1]);
-    std::fill(pair_rows_.begin() + offsets_[i], pair_rows_.begin() + offsets_[i + 1],
-              static_cast<std::uint32_t>(i));
+  auto sort_rows = [&](std::size_t from, std::size_t to) {
+    for (std::size_t i = from; i < to; ++i) {
+      std::sort(partners_.begin() + offsets_[i], partners_.begin() + offsets_[i + 1]);
+      std::fill(pair_rows_.begin() + offsets_[i], pair_rows_.begin() + offsets_[i + 1],
+                static_cast<std::uint32_t>(i));
+    }
+  };
+#ifdef _OPENMP
+  if (parts > 1) {
+#pragma omp parallel num_threads(parts)
+    {
+      const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
+      sort_rows(n * t / parts, n * (t + 1) / parts);
+    }
+  } else {
+    sort_rows(0, n);
   }
+#else
+  sort_rows(0, n);
+#endif
 
   // The scratch of a build is half the list's memory again: give it back (a rebuild every few
   // dozen steps reallocates it at a cost the build itself dwarfs).
-  for (auto* v : {&order_, &row_count_, &cell_start_, &layer_grid_[0], &layer_grid_[1]})
-    std::vector<std::uint32_t>().swap(*v);
+  for (auto* v : {&order_, &row_count_, &cell_start_, &layer_begins_}) std::vector<std::uint32_t>().swap(*v);
+  for (auto& v : thread_grids_) std::vector<std::uint32_t>().swap(v);
   for (auto* v : {&keys_, &cell_keys_}) std::vector<std::uint64_t>().swap(*v);
-  decltype(pairs_)().swap(pairs_);
+  for (auto& v : thread_pairs_) std::vector<std::pair<std::uint32_t, std::uint32_t>>().swap(v);
 
   // A grain moves less than half the skin along y and z before the next build (the common
   // translation the rebuild test allows is along x, parallel to the walls): farther than
@@ -198,9 +251,10 @@ std::size_t NeighborList::bytes() const {
     ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
   };
   add(offsets_, partners_, pair_rows_, previous_offsets_, previous_partners_, x_at_build_, y_at_build_,
-      z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, pairs_, layer_grid_[0],
-      layer_grid_[1], near_wall_[0],
+      z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, layer_begins_, near_wall_[0],
       near_wall_[1], near_wall_[2]);
+  for (const auto& v : thread_pairs_) add(v);
+  for (const auto& v : thread_grids_) add(v);
   return bytes;
 }
 

@@ -21,7 +21,9 @@ std::vector<std::uint32_t> cell_order(const GrainArrays& g, double length, doubl
 
 class NeighborList {
  public:
-  NeighborList(double length, double width, double skin) : length_(length), width_(width), skin_(skin) {}
+  // `threads`: how many OpenMP threads a build may use (the list does not depend on it).
+  NeighborList(double length, double width, double skin, unsigned threads = 1)
+      : length_(length), width_(width), skin_(skin), threads_(threads) {}
 
   // Lists the pairs i < j with |r_ij| < R_i + R_j + skin. The previous list stays readable
   // through previous_*() until the next build, so contact history can be carried over.
@@ -65,6 +67,7 @@ class NeighborList {
 
  private:
   double length_, width_, skin_;
+  unsigned threads_ = 1;
   std::vector<std::uint32_t> offsets_, partners_, pair_rows_, previous_offsets_, previous_partners_;
   std::vector<double> x_at_build_, y_at_build_, z_at_build_;
   std::uint64_t builds_ = 0;
@@ -72,10 +75,12 @@ class NeighborList {
   std::vector<std::uint64_t> keys_;
   std::vector<std::uint32_t> order_, cell_start_, row_count_;
   std::vector<std::uint64_t> cell_keys_;
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs_;
-  // Cell numbers of one z layer and of the next, by column (x, y); kNoCell where empty.
+  std::vector<std::uint32_t> layer_begins_;  // first cell of each z layer, and the end
+  // Per thread of a build: the pairs it found, and the cell numbers of one z layer and of the
+  // next, by column (x, y), kNoCell where empty (two grids per thread).
   static constexpr std::uint32_t kNoCell = UINT32_MAX;
-  std::vector<std::uint32_t> layer_grid_[2];
+  std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> thread_pairs_;
+  std::vector<std::vector<std::uint32_t>> thread_grids_;
   std::vector<std::uint32_t> near_wall_[3];
 };
 

@@ -61,9 +61,15 @@ enum LoadSlot : int { kFx, kFy, kFz, kDnx, kDny, kDnz, kFtx, kFty, kFtz, kTx, kT
 constexpr int kLoad = 12, kFrictionlessLoad = 6;
 
 struct Simulation::Impl {
-  explicit Impl(const Scene& scene) : neighbors(scene.length, scene.width, scene.neighbor_skin) {
+  explicit Impl(const Scene& scene)
+      : neighbors(scene.length, scene.width, scene.neighbor_skin, thread_count(scene)) {
+    threads = thread_count(scene);
+  }
+  static unsigned thread_count(const Scene& scene) {
 #ifdef _OPENMP
-    threads = std::max(1u, scene.threads);
+    return std::max(1u, scene.threads);
+#else
+    return 1;
 #endif
   }
 

@@ -7,6 +7,8 @@ file(GLOB ENGINE_PHYSICS_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_D
 
 add_executable(engine_unit_tests ${ENGINE_UNIT_TEST_SOURCES})
 target_link_libraries(engine_unit_tests PRIVATE dem_engine GTest::gtest_main)
+# The neighbour list is the engine's own (engine/src): its unit test reads the private header.
+target_include_directories(engine_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
 gtest_discover_tests(engine_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
 add_executable(engine_physics_tests ${ENGINE_PHYSICS_TEST_SOURCES})
