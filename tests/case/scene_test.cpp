@@ -113,7 +113,7 @@ TEST(Scene, RegimeThresholdsDefaultAndSet) {
                                        t.min_phi};
     EXPECT_EQ(got, want);
   };
-  expect(scene_of(kMinimalToml).observables.regime, {0.5, 4, 0.05, 2, 2, 0.05});
+  expect(scene_of(kMinimalToml).observables.regime, {0.5, 4, 0.008, 2, 2, 0.05});
   expect(scene_of(std::string(kMinimalToml) +
                   "[observables.regime]\nsupported_base_ratio = 0.4\nsupported_peak_z = 3\n"
                   "rolls_secondary_strength = 0.02\nbase_layer = 1.5\nwall_layer = 3\n"

@@ -32,3 +32,9 @@ add_test(NAME plot_sweep_recovers_a_known_line
          COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/plots/test_plot_sweep.py
                  ${PROJECT_SOURCE_DIR}/scripts/plot_sweep.py)
 set_tests_properties(plot_sweep_recovers_a_known_line PROPERTIES LABELS unit)
+
+# One table from a sweep's table, its extra angles and its reruns (docs/reproduction.md).
+add_test(NAME merge_summaries_replaces_reruns
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/plots/test_merge_summaries.py
+                 ${PROJECT_SOURCE_DIR}/scripts/merge_summaries.py)
+set_tests_properties(merge_summaries_replaces_reruns PROPERTIES LABELS unit)

@@ -34,8 +34,13 @@ struct RegimeThresholds {
   // base_ratio measures. A height, not a fraction of the bed height h: h = 2 <z> grows with the
   // dilute cloud over a supported core (h = 36 with the core at 7.75 D, W = 34, H~ = 4, 50 deg).
   double supported_peak_z = 4;
-  // Rolls: rms secondary velocity / mean |v_x| above this (and not supported).
-  double rolls_secondary_strength = 0.05;
+  // Rolls: rms secondary velocity / mean |v_x| above this (and not supported). Set on the
+  // W = 34 sweep's stationary maps (docs/reproduction.md, "Regimes"): 0.002-0.003 where the maps
+  // show no cells (20 degrees), 0.006 for cells over an ordered, undepleted base (H~ = 8, 25),
+  // 0.011-0.017 for a pair of cells filling the channel over a moderately depleted base (the
+  // rolls of physics.md), 0.022 and above around a supported core. 0.05, the first guess,
+  // labelled no case rolls.
+  double rolls_secondary_strength = 0.008;
   // Layers that measure depletion: phi over z in [0, base_layer] and y within wall_layer of a
   // side wall, in D.
   double base_layer = 2;
