@@ -27,13 +27,9 @@ void NeighborList::build(const GrainArrays& g) {
     r_max = std::max(r_max, g.radius[i]);
     z_min = std::min(z_min, g.z[i]);
   }
-  const double cell = 2 * r_max + skin_;
-  const std::int64_t nx = std::max<std::int64_t>(1, static_cast<std::int64_t>(length_ / cell));
-  const std::int64_t ny = std::max<std::int64_t>(1, static_cast<std::int64_t>(width_ / cell));
-  const double cx = length_ / static_cast<double>(nx), cy = width_ / static_cast<double>(ny);
-  auto ix_of = [&](double x) { return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(x / cx)), 0, nx - 1); };
-  auto iy_of = [&](double y) { return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(y / cy)), 0, ny - 1); };
-  auto iz_of = [&](double z) { return static_cast<std::int64_t>(std::floor((z - z_min) / cell)); };
+  // Layers from the base (or the lowest grain, if one is below it), without an upper bound.
+  const CellGrid cell_grid(length_, width_, 2 * r_max + skin_);
+  const std::int64_t nx = cell_grid.nx, ny = cell_grid.ny;
   auto key_of = [&](std::int64_t ix, std::int64_t iy, std::int64_t iz) {
     return static_cast<std::uint64_t>((iz * ny + iy) * nx + ix);
   };
@@ -45,7 +41,8 @@ void NeighborList::build(const GrainArrays& g) {
   order_.resize(n);
   std::uint64_t key_max = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    keys_[i] = key_of(ix_of(g.x[i]), iy_of(g.y[i]), iz_of(g.z[i]));
+    keys_[i] =
+        key_of(cell_grid.ix_of(g.x[i]), cell_grid.iy_of(g.y[i]), cell_grid.iz_of(g.z[i], z_min));
     key_max = std::max(key_max, keys_[i]);
   }
   if (key_max < (std::uint64_t{1} << 32)) {
@@ -230,15 +227,14 @@ std::vector<std::uint32_t> cell_order(const GrainArrays& g, double length, doubl
   if (n == 0) return order;
   double z_min = g.z[0], z_max = g.z[0];
   for (std::size_t i = 0; i < n; ++i) z_min = std::min(z_min, g.z[i]), z_max = std::max(z_max, g.z[i]);
-  const std::int64_t nx = std::max<std::int64_t>(1, static_cast<std::int64_t>(length / cell));
-  const std::int64_t ny = std::max<std::int64_t>(1, static_cast<std::int64_t>(width / cell));
+  // Layers from the lowest grain; their count is a stride of the key, capped so it cannot overflow.
+  const CellGrid cell_grid(length, width, cell);
+  const std::int64_t nx = cell_grid.nx;
   const std::int64_t nz = static_cast<std::int64_t>(std::min((z_max - z_min) / cell, 1e9)) + 1;
-  const double cx = length / static_cast<double>(nx), cy = width / static_cast<double>(ny);
   std::vector<std::uint64_t> key(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const std::int64_t ix = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(g.x[i] / cx)), 0, nx - 1);
-    const std::int64_t iy = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(g.y[i] / cy)), 0, ny - 1);
-    const std::int64_t iz = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((g.z[i] - z_min) / cell)), 0, nz - 1);
+    const std::int64_t ix = cell_grid.ix_of(g.x[i]), iy = cell_grid.iy_of(g.y[i]);
+    const std::int64_t iz = std::clamp<std::int64_t>(cell_grid.iz_of(g.z[i], z_min), 0, nz - 1);
     key[i] = static_cast<std::uint64_t>((iy * nz + iz) * nx + ix);
   }
   std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return key[a] < key[b]; });

@@ -4,6 +4,8 @@
 // number of grains, never with how high they fly.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -11,6 +13,33 @@
 #include "dem/simulation.hpp"
 
 namespace dem {
+
+// The cells the channel is cut into, of side about `side`: nx along the period and ny across
+// (each at least 1, sized to tile L and W exactly), and layers of height `side` up from a floor
+// the caller chooses. The neighbour list's build and cell_order both index cells through it. A
+// position past the period or a wall (x = L by rounding, a grain pressed into a wall) falls in
+// the edge cell.
+struct CellGrid {
+  CellGrid(double length, double width, double side)
+      : nx(std::max<std::int64_t>(1, static_cast<std::int64_t>(length / side))),
+        ny(std::max<std::int64_t>(1, static_cast<std::int64_t>(width / side))),
+        cell(side),
+        cx(length / static_cast<double>(nx)),
+        cy(width / static_cast<double>(ny)) {}
+  std::int64_t nx, ny;
+  double cell;    // the side asked for, and the layers' height
+  double cx, cy;  // the sides along x and y
+  std::int64_t ix_of(double x) const {
+    return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(x / cx)), 0, nx - 1);
+  }
+  std::int64_t iy_of(double y) const {
+    return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(y / cy)), 0, ny - 1);
+  }
+  // Not clamped: the layer of a grain above z_min, counted from z_min.
+  std::int64_t iz_of(double z, double z_min) const {
+    return static_cast<std::int64_t>(std::floor((z - z_min) / cell));
+  }
+};
 
 // The grains' indices in cell order: cells of side about `cell` taken
 // across the channel first (y), then up (z), then along it (x), ties by index. Grains stored in
