@@ -311,10 +311,11 @@ void Simulation::carry_springs(std::span<const std::uint32_t> old_off,
   m.hold_all_springs();
 }
 
-// Puts the grains in memory in cell order (cell_order), with everything kept per grain; the
-// springs of the listed pairs are returned in the new indices (rows i < j, partners sorted), for
-// the build that must follow (step()). A pair whose grains swap order flips its spring:
-// the spring is i's tangential displacement relative to j.
+// Puts the grains in memory in cell order (cell_order), with everything kept per grain but the
+// loads (left in the old order: both callers compute the forces next); the springs of the listed
+// pairs are returned in the new indices (rows i < j, partners sorted), for the build that must
+// follow (step()). A pair whose grains swap order flips its spring: the spring is i's tangential
+// displacement relative to j.
 Simulation::PairSprings Simulation::reorder_grains() {
   GrainArrays& g = grains_;
   Impl& m = *impl_;
@@ -338,7 +339,7 @@ Simulation::PairSprings Simulation::reorder_grains() {
   permute(m.ids, 1);
   m.index_places();
   permute(m.wall_springs, kWallCount);
-  permute(m.loads, kLoad);
+  // Not the loads: compute_forces rewrites every grain's before the kicks read them.
 
   PairSprings out;
   const auto off = m.neighbors.offsets(), part = m.neighbors.partners();
