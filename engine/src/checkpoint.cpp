@@ -54,9 +54,11 @@ std::uint64_t grain_count_of(const Scene& scene) {
   return scene.initial_grains.empty() ? scene.grain_count : scene.initial_grains.size();
 }
 
-}  // namespace
-
-SceneFingerprint scene_fingerprint(const Scene& scene) {
+// The fingerprint's hash. Engines before run.sort_interval existed (33d8c20) hashed the same
+// values without it: with_sort_interval = false gives the hash they wrote for `scene`, which
+// fingerprint_mismatch recognises. A value added to the fingerprint later must stay out of that
+// one too (checkpoint_test.cpp holds it to the hash such an engine computed).
+std::uint64_t scene_hash(const Scene& scene, bool with_sort_interval) {
   Fnv1a h;
   h.add(std::uint32_t{SimulationState::kFormatVersion});
   h.add(scene.length);
@@ -80,10 +82,16 @@ SceneFingerprint scene_fingerprint(const Scene& scene) {
   h.add(scene.dt);
   h.add(scene.seed);
   h.add(scene.neighbor_skin);
-  h.add(scene.sort_interval);
+  if (with_sort_interval) h.add(scene.sort_interval);
   h.add(scene.max_overlap_fraction);
+  return h.value();
+}
+
+}  // namespace
+
+SceneFingerprint scene_fingerprint(const Scene& scene) {
   SceneFingerprint f;
-  f.hash = h.value();
+  f.hash = scene_hash(scene, /*with_sort_interval=*/true);
   f.grain_count = grain_count_of(scene);
   f.dt = scene.dt;
   f.length = scene.length;
@@ -95,6 +103,12 @@ SceneFingerprint scene_fingerprint(const Scene& scene) {
 std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& scene) {
   const SceneFingerprint now = scene_fingerprint(scene);
   if (saved.hash == now.hash) return {};
+  // Everything but the sort interval matches: the checkpoint is this case's, from an engine
+  // whose fingerprint did not have it yet (the file does not record the interval itself).
+  if (saved.hash == scene_hash(scene, /*with_sort_interval=*/false))
+    return "run.sort_interval: the checkpoint is of this case but was written before "
+           "run.sort_interval existed (its scene fingerprint leaves the sort interval out; "
+           "everything else matches); finish the run with the engine that started it";
   std::ostringstream why;
   why.precision(12);  // enough to tell them apart, short enough to read
   const auto field = [&](const char* name, auto a, auto b) {
@@ -108,8 +122,8 @@ std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& sce
         now.inclination * 180 / std::numbers::pi);
   why << "the checkpoint is of another case (scene fingerprint " << std::hex << saved.hash
       << ", this scene's " << now.hash << std::dec
-      << ": geometry, gravity, walls, grains, start state, materials, dt, seed, skin or overlap "
-         "limit differ)";
+      << ": geometry, gravity, walls, grains, start state, materials, dt, seed, skin, sort "
+         "interval or overlap limit differ)";
   return why.str();
 }
 

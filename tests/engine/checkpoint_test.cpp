@@ -425,6 +425,9 @@ TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
   s = flowing_scene();
   s.grain_grain.mu = 0.5;
   refused(s, "materials");
+  s = flowing_scene();
+  s.sort_interval = 500;
+  refused(s, "sort interval");
   // Duration and sampling may change: a run can be resumed to go further.
   s = flowing_scene();
   s.duration = 5;
@@ -450,6 +453,43 @@ TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
     EXPECT_NE(std::string(e.what()).find("grains/id is not a permutation"), std::string::npos)
         << e.what();
   }
+}
+
+// Engines before run.sort_interval existed (33d8c20) left it out of the scene fingerprint, so
+// a checkpoint they wrote of this very case fits no scene now: the refusal says so, naming
+// run.sort_interval, instead of calling it another case. 0x0556756d5836fe29 is the hash such an
+// engine computes for flowing_scene() (the fingerprint code of 33d8c20^ built against today's
+// Scene): it holds the engine's recognition of old files to what old engines wrote.
+TEST(Checkpoint, ACheckpointFromBeforeTheSortIntervalIsRefusedNamingIt) {
+  constexpr std::uint64_t kHashBeforeSortInterval = 0x0556756d5836fe29;
+  Simulation sim(flowing_scene());
+  SimulationState old = sim.checkpoint();
+  old.scene.hash = kHashBeforeSortInterval;
+  old.grain_id.clear();  // those engines never reordered
+  const auto refusal = [&](const Scene& scene) -> std::string {
+    try {
+      Simulation resumed(scene, old);
+    } catch (const SimulationError& e) {
+      return e.what();
+    }
+    ADD_FAILURE() << "accepted a checkpoint from before run.sort_interval";
+    return {};
+  };
+  for (std::uint64_t interval : {std::uint64_t{1000}, std::uint64_t{0}}) {
+    Scene scene = flowing_scene();
+    scene.sort_interval = interval;
+    const std::string why = refusal(scene);
+    std::cout << why << "\n";
+    EXPECT_NE(why.find("run.sort_interval"), std::string::npos) << why;
+    EXPECT_NE(why.find("written before run.sort_interval existed"), std::string::npos) << why;
+    EXPECT_EQ(why.find("another case"), std::string::npos) << why;
+  }
+  // An old checkpoint of another case is still that.
+  Scene other = flowing_scene();
+  other.seed = 8;
+  const std::string why = refusal(other);
+  EXPECT_NE(why.find("another case"), std::string::npos) << why;
+  EXPECT_EQ(why.find("written before run.sort_interval existed"), std::string::npos) << why;
 }
 
 }  // namespace
