@@ -93,6 +93,7 @@ void NeighborList::build(const GrainArrays& g) {
   }
   thread_pairs_.resize(parts);
   thread_grids_.resize(2 * parts);
+  std::vector<NeighborBuildWork> thread_work(parts);
   const std::size_t expected = partners_.capacity() + partners_.capacity() / 8;  // about the last list
   auto scan = [&](unsigned t) {
     std::vector<std::pair<std::uint32_t, std::uint32_t>>& pairs = thread_pairs_[t];
@@ -101,6 +102,8 @@ void NeighborList::build(const GrainArrays& g) {
     pairs.reserve(expected / parts + 64);
     grid[0].assign(layer_size, kNoCell);
     grid[1].assign(layer_size, kNoCell);
+    // Counted per layer and per cell, never per pair.
+    NeighborBuildWork work{0, 2 * layer_size};
     // A layer's cells are entered in a grid (cell number at its (x, y) place) for the layer's
     // visit, then cleared: the grids are never swept whole.
     auto enter = [&](std::vector<std::uint32_t>& g_, std::size_t from, std::size_t to) {
@@ -130,6 +133,8 @@ void NeighborList::build(const GrainArrays& g) {
           l + 1 < layers && layer_of(layer_end) == iz + 1 ? layer_begins_[l + 2] : layer_end;
       enter(grid[0], layer_begin, layer_end);
       enter(grid[1], layer_end, next_end);
+      ++work.layers;
+      work.cells += 2 * (next_end - layer_begin);  // entered, then cleared
       for (std::size_t c = layer_begin; c < layer_end; ++c) {
         const std::uint64_t key = cell_keys_[c];
         const std::int64_t ix = static_cast<std::int64_t>(key % nx);
@@ -144,6 +149,7 @@ void NeighborList::build(const GrainArrays& g) {
           const std::int64_t jy = iy + d;
           if (jy >= 0 && jy < ny) cy3[ncy++] = jy;
         }
+        work.cells += static_cast<std::uint64_t>(2 * ncy * ncx);
         for (int layer = 0; layer < 2; ++layer) {
           const std::vector<std::uint32_t>& lg = grid[layer];
           for (int a = 0; a < ncy; ++a)
@@ -157,6 +163,7 @@ void NeighborList::build(const GrainArrays& g) {
       clear(grid[0], layer_begin, layer_end);
       clear(grid[1], layer_end, next_end);
     }
+    thread_work[t] = work;
   };
 #ifdef _OPENMP
   if (parts > 1) {
@@ -168,6 +175,9 @@ void NeighborList::build(const GrainArrays& g) {
 #else
   for (unsigned t = 0; t < parts; ++t) scan(t);
 #endif
+
+  work_ = {};
+  for (const NeighborBuildWork& w : thread_work) work_.layers += w.layers, work_.cells += w.cells;
 
   // Rows by the lower index, partners sorted: a counting sort, then each row sorted.
   row_count_.assign(n + 1, 0);

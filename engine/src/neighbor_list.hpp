@@ -83,6 +83,8 @@ class NeighborList {
   std::span<const std::uint32_t> previous_offsets() const { return previous_offsets_; }
   std::span<const std::uint32_t> previous_partners() const { return previous_partners_; }
   std::uint64_t builds() const { return builds_; }
+  // What the last build visited (its cell scan; the sort and the rows are O(N + pairs)).
+  NeighborBuildWork last_build_work() const { return work_; }
   double skin() const { return skin_; }
   std::size_t bytes() const;  // held, scratch included
   // Frees the previous list once the contact history has been carried over from it.
@@ -100,6 +102,7 @@ class NeighborList {
   std::vector<std::uint32_t> offsets_, partners_, pair_rows_, previous_offsets_, previous_partners_;
   std::vector<double> x_at_build_, y_at_build_, z_at_build_;
   std::uint64_t builds_ = 0;
+  NeighborBuildWork work_;
   // Scratch, kept to avoid reallocating at every build.
   std::vector<std::uint64_t> keys_;
   std::vector<std::uint32_t> order_, cell_start_, row_count_;

@@ -248,6 +248,7 @@ std::uint64_t Simulation::total_steps() const {
 }
 
 std::uint64_t Simulation::neighbor_rebuilds() const { return impl_->neighbors.builds(); }
+NeighborBuildWork Simulation::neighbor_build_work() const { return impl_->neighbors.last_build_work(); }
 std::span<const std::uint32_t> Simulation::grain_ids() const { return impl_->ids; }
 std::size_t Simulation::place_of(std::uint32_t id) const { return impl_->places.at(id); }
 std::size_t Simulation::contact_count() const { return impl_->contacts; }

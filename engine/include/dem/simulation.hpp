@@ -31,6 +31,16 @@ struct GrainArrays {
   std::size_t size() const { return x.size(); }
 };
 
+// What a neighbour-list build visited: a count of its work that, unlike a clock, is the same on
+// a busy machine as on an idle one. Layers: the z layers of cells it stepped through; cells: the
+// slots of its per-layer grids of cells it wrote or read (set up, filled, looked up, cleared).
+// Both follow the occupied cells, not the height they span.
+struct NeighborBuildWork {
+  std::uint64_t layers = 0;
+  std::uint64_t cells = 0;
+  bool operator==(const NeighborBuildWork&) const = default;
+};
+
 class Simulation {
  public:
   explicit Simulation(Scene scene);
@@ -87,6 +97,9 @@ class Simulation {
   // Number of neighbour-list rebuilds so far, and current contacts (pairs in contact).
   std::uint64_t neighbor_rebuilds() const;
   std::size_t contact_count() const;
+  // The work of the last neighbour-list build (for a given thread count, a function of the
+  // positions it was built from).
+  NeighborBuildWork neighbor_build_work() const;
   // Bytes held by the state of the grains, the neighbour list and the contact history
   // (capacities, scratch included): the memory a run needs per grain, whatever grains do.
   std::size_t state_bytes() const;
