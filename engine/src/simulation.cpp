@@ -1302,6 +1302,17 @@ void Simulation::restore(const SimulationState& s) {
   GrainArrays& g = grains_;
   Impl& m = *impl_;
   const std::size_t n = g.size();  // = s.grain_count(), checked by resume_scene()
+  // The constructor built the grains from the checkpoint's, in its order, then reordered them
+  // by cell (run.sort_interval): its place k holds the checkpoint's grain ids[k]. The state
+  // below goes in in the checkpoint's order, so the grains' own constants (from their
+  // diameters) must go back to that order first, or unequal grains swap sizes.
+  {
+    std::vector<double> in_checkpoint_order(n);
+    for (auto* v : {&g.radius, &g.mass, &g.inv_mass, &g.inv_inertia}) {
+      for (std::size_t k = 0; k < n; ++k) in_checkpoint_order[m.ids[k]] = (*v)[k];
+      v->swap(in_checkpoint_order);
+    }
+  }
   g.x = s.x, g.y = s.y, g.z = s.z;
   g.vx = s.vx, g.vy = s.vy, g.vz = s.vz;
   g.wx = s.wx, g.wy = s.wy, g.wz = s.wz;

@@ -377,6 +377,31 @@ TEST(Checkpoint, TwoThreadsResumeIsBitwiseIdentical) {
   }
 }
 
+// Unequal grains: the resume constructor puts the checkpoint's grains in cell order, and the
+// saved state must then bring each grain's radius, mass and inertia back with it, not only its
+// position (equal grains cannot tell). Resumed after reorderings have mixed the grains.
+TEST(Checkpoint, UnequalGrainsResumeBitwiseIdentical) {
+  Scene scene = flowing_scene();
+  scene.polydispersity = 0.2;
+  scene.sort_interval = 2000;
+  scene.duration = 0.6;
+  const SimulationState expected = final_state_of(scene);
+  const fs::path file = temp_path("unequal.h5");
+  const std::uint64_t at = 3999;  // the grains have left their cells since the reordering at 2000
+  {
+    Simulation sim(scene);
+    sim.step(at);
+    const SimulationState saved = sim.checkpoint();
+    std::size_t moved = 0;
+    for (std::size_t k = 0; k < saved.grain_id.size(); ++k) moved += saved.grain_id[k] != k;
+    EXPECT_GT(moved, 100u);  // the saved order is not the start state's
+    io::write_checkpoint_file(file, saved);
+  }
+  Simulation resumed(scene, io::read_checkpoint_file(file));
+  resumed.step(scene_steps(scene) - at);
+  expect_bitwise_equal(resumed.checkpoint(), expected);
+}
+
 // A file of an engine that never reordered grains has no grains/id: its order is the start
 // state's, and it resumes as such.
 TEST(Checkpoint, AFileWithoutGrainIdsResumesInStartOrder) {
