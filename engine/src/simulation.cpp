@@ -371,8 +371,9 @@ Simulation::PairSprings Simulation::reorder_grains() {
   return out;
 }
 
-template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction>
-void Simulation::compute_forces_impl(bool advance) {
+template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction,
+          typename AfterForces>
+void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
   GrainArrays& g = grains_;
   Impl& m = *impl_;
   const std::size_t n = g.size();
@@ -643,11 +644,14 @@ void Simulation::compute_forces_impl(bool advance) {
 #pragma omp barrier
       gather(t);
       walls(t);
+#pragma omp barrier
+      after_forces(t);
     }
 #endif
   } else {
     body(0);
     walls(0);
+    after_forces(0u);
   }
 
   double elastic = 0, springs = 0, tangential_damping = 0;
@@ -679,6 +683,11 @@ void Simulation::compute_forces_impl(bool advance) {
 }
 
 void Simulation::compute_forces(bool advance) {
+  compute_forces(advance, [](unsigned) {});
+}
+
+template <typename AfterForces>
+void Simulation::compute_forces(bool advance, AfterForces&& after_forces) {
   // One kernel per combination the scene needs, chosen here, not inside the contact loop: a
   // frictionless pair type computes no tangential force, history or torque.
   using enum TangentialLaw;
@@ -687,18 +696,18 @@ void Simulation::compute_forces(bool advance) {
   const bool fg = scene_.grain_grain.has_friction(), fw = scene_.grain_wall.has_friction();
   const int which = (gg ? 8 : 0) | (fg ? 4 : 0) | (gw ? 2 : 0) | (fw ? 1 : 0);
   switch (which) {
-    case 15: return compute_forces_impl<kHistory, true, kHistory, true>(advance);
-    case 14: return compute_forces_impl<kHistory, true, kHistory, false>(advance);
-    case 13: return compute_forces_impl<kHistory, true, kViscous, true>(advance);
-    case 12: return compute_forces_impl<kHistory, true, kViscous, false>(advance);
-    case 11: case 3: return compute_forces_impl<kHistory, false, kHistory, true>(advance);
-    case 10: case 2: return compute_forces_impl<kHistory, false, kHistory, false>(advance);
-    case 9: case 1: return compute_forces_impl<kHistory, false, kViscous, true>(advance);
-    case 8: case 0: return compute_forces_impl<kHistory, false, kViscous, false>(advance);
-    case 7: return compute_forces_impl<kViscous, true, kHistory, true>(advance);
-    case 6: return compute_forces_impl<kViscous, true, kHistory, false>(advance);
-    case 5: return compute_forces_impl<kViscous, true, kViscous, true>(advance);
-    default: return compute_forces_impl<kViscous, true, kViscous, false>(advance);  // 4
+    case 15: return compute_forces_impl<kHistory, true, kHistory, true>(advance, after_forces);
+    case 14: return compute_forces_impl<kHistory, true, kHistory, false>(advance, after_forces);
+    case 13: return compute_forces_impl<kHistory, true, kViscous, true>(advance, after_forces);
+    case 12: return compute_forces_impl<kHistory, true, kViscous, false>(advance, after_forces);
+    case 11: case 3: return compute_forces_impl<kHistory, false, kHistory, true>(advance, after_forces);
+    case 10: case 2: return compute_forces_impl<kHistory, false, kHistory, false>(advance, after_forces);
+    case 9: case 1: return compute_forces_impl<kHistory, false, kViscous, true>(advance, after_forces);
+    case 8: case 0: return compute_forces_impl<kHistory, false, kViscous, false>(advance, after_forces);
+    case 7: return compute_forces_impl<kViscous, true, kHistory, true>(advance, after_forces);
+    case 6: return compute_forces_impl<kViscous, true, kHistory, false>(advance, after_forces);
+    case 5: return compute_forces_impl<kViscous, true, kViscous, true>(advance, after_forces);
+    default: return compute_forces_impl<kViscous, true, kViscous, false>(advance, after_forces);  // 4
   }
 }
 
@@ -745,15 +754,26 @@ void Simulation::step(std::uint64_t count) {
   // One pass over the grains per step: the closing half kick of a step, the opening half kick
   // of the next (the same forces) and its drift, which also measures how far grains have moved
   // since the neighbour list was built. The sums the audit keeps (works, momentum) are added in
-  // an order fixed by the grains' indices alone (LaneSums), not by the compiler's vector width
-  // nor by how steps are grouped into calls, and each thread takes a fixed range of grains
-  // whose partial sums are added in thread order: the audit and the trajectory are the same
-  // run to run, and across a resume, for a given thread count.
+  // an order fixed by the grains' indices alone: each block of kBlock grains (blocks aligned on
+  // the indices) is summed in eight fixed lanes (LaneSums), and the blocks' sums in block order.
+  // So they depend neither on the compiler's vector width, nor on how steps are grouped into
+  // calls, nor on which thread kicks which block: the audit and the trajectory are the same run
+  // to run, and across a resume (which rebuilds the list, and so the force rows, elsewhere).
+  // After a force evaluation each thread kicks the blocks of its own force rows in the same
+  // parallel region (after_forces): one fork per step, and the loads it kicks with are the ones
+  // it has just summed, still in its cache.
   const unsigned threads = m.threads;
+  constexpr std::size_t kBlock = 64;
+  // Per block: the normal and tangential works of each half kick, the momentum after the drift.
+  enum : std::size_t { kNormal0, kNormal1, kTangential0, kTangential1, kMomentumX, kMomentumY,
+                       kMomentumZ, kBlockSums };
+  const std::size_t blocks = (n + kBlock - 1) / kBlock;
+  std::vector<double> block_sums(blocks * kBlockSums, 0.0);
   // Spins change only through tangential forces: a frictionless scene never touches them.
   const bool rotation = scene_.grain_grain.has_friction() || scene_.grain_wall.has_friction();
   struct alignas(64) Partial {
     double normal_work[2] = {0, 0}, tangential_work[2] = {0, 0};  // of each half kick
+    // (the works and momenta are totals of block_sums, made once every block is done)
     double check = 0;  // sum of the velocities and spins after the first half kick of the pass
     double momentum_x = 0, momentum_y = 0, momentum_z = 0;  // after the drift, m sqrt(gD)
     // Displacements from the positions at the last build, D: the extremes of the x components
@@ -763,10 +783,18 @@ void Simulation::step(std::uint64_t count) {
     int escaped = 0;
   };
   std::vector<Partial> partial(threads);
+  // Thread t's grains in the kick: whole blocks, from the block of its first force row (or of
+  // its share of the grains when there are no rows yet) to the next thread's.
+  auto share_begin = [&](unsigned t, bool by_rows) -> std::size_t {
+    if (t == 0) return 0;
+    if (t >= threads) return n;
+    const std::size_t at = by_rows ? std::size_t{m.rows[t]} : n * t / threads;
+    return std::min(n, at / kBlock * kBlock);
+  };
   auto for_threads = [&](auto&& range_body) {
     auto run = [&](unsigned t) {
       Partial p;
-      range_body(p, n * t / threads, n * (t + 1) / threads);
+      range_body(p, share_begin(t, false), std::max(share_begin(t, false), share_begin(t + 1, false)));
       partial[t] = p;
     };
     if (threads > 1) {
@@ -803,11 +831,10 @@ void Simulation::step(std::uint64_t count) {
     const double* const z_built = m.neighbors.z_at_build().data();
     const double h = half, step_dt = dt, period = length, gap = width;
     const bool has_base = base, has_sides = side_walls;
-    LaneSums normal_work[2], tangential_work[2], px, py, pz;
+    double* const sums_of_blocks = block_sums.data();
     double check = 0, dx_min = std::numeric_limits<double>::infinity(),
            dx_max = -std::numeric_limits<double>::infinity(), dyz2_max = 0;
     int escaped = 0;
-    constexpr std::size_t kBlock = 64;
     for (std::size_t b0 = first; b0 < end; b0 += kBlock) {
       const std::size_t size = std::min(kBlock, end - b0);
       // Per grain of the block: the works of each half kick, the momentum after the drift.
@@ -860,35 +887,50 @@ void Simulation::step(std::uint64_t count) {
           dyz2_max = std::max(dyz2_max, dy * dy + dz * dz);
         }
       }
+      double* const out = sums_of_blocks + b0 / kBlock * kBlockSums;
+      auto sum = [size](const double* values) {
+        LaneSums lanes;
+        lanes.add(values, size);
+        return lanes.total();
+      };
       for (int kick = 0; kick < kKicks; ++kick) {
-        normal_work[kick].add(wn[kick], size);
-        if constexpr (kRotation) tangential_work[kick].add(wt[kick], size);
+        out[kNormal0 + kick] = sum(wn[kick]);
+        if constexpr (kRotation)
+          out[kTangential0 + kick] = sum(wt[kick]);
+        else
+          out[kTangential0 + kick] = 0;
       }
-      if constexpr (kDrift) px.add(mx, size), py.add(my, size), pz.add(mz, size);
+      if constexpr (kDrift)
+        out[kMomentumX] = sum(mx), out[kMomentumY] = sum(my), out[kMomentumZ] = sum(mz);
     }
-    p = Partial{{normal_work[0].total(), normal_work[1].total()},
-                {tangential_work[0].total(), tangential_work[1].total()},
-                check, px.total(), py.total(), pz.total(), dx_min, dx_max, dyz2_max, escaped};
+    p = Partial{{0, 0}, {0, 0}, check, 0, 0, 0, dx_min, dx_max, dyz2_max, escaped};
   };
-  auto pass = [&]<int kKicks, bool kDrift>() {
+  // One thread's blocks of a pass, with the kernel the scene needs.
+  auto advance_range = [&]<int kKicks, bool kDrift>(Partial& p, std::size_t a, std::size_t b) {
     auto run = [&]<bool kRotation, bool kUniform>() {
-      for_threads([&](Partial& p, std::size_t a, std::size_t b) {
-        advance.template operator()<kRotation, kUniform, kKicks, kDrift>(p, a, b);
-      });
+      advance.template operator()<kRotation, kUniform, kKicks, kDrift>(p, a, b);
     };
     if (rotation)
       uniform ? run.template operator()<true, true>() : run.template operator()<true, false>();
     else
       uniform ? run.template operator()<false, true>() : run.template operator()<false, false>();
+  };
+  // The totals of a pass once every thread has done its blocks.
+  auto totals = [&]<int kKicks, bool kDrift>() {
     Partial total;
-    for (const Partial& p : partial) {
-      for (int kick = 0; kick < 2; ++kick) {
-        total.normal_work[kick] += p.normal_work[kick];
-        total.tangential_work[kick] += p.tangential_work[kick];
+    for (std::size_t b = 0; b < blocks; ++b) {
+      const double* const in = &block_sums[b * kBlockSums];
+      for (int kick = 0; kick < kKicks; ++kick) {
+        total.normal_work[kick] += in[kNormal0 + kick];
+        total.tangential_work[kick] += in[kTangential0 + kick];
       }
+      if constexpr (kDrift) {
+        total.momentum_x += in[kMomentumX], total.momentum_y += in[kMomentumY];
+        total.momentum_z += in[kMomentumZ];
+      }
+    }
+    for (const Partial& p : partial) {
       total.check += p.check;
-      total.momentum_x += p.momentum_x, total.momentum_y += p.momentum_y;
-      total.momentum_z += p.momentum_z;
       total.dx_min = std::min(total.dx_min, p.dx_min), total.dx_max = std::max(total.dx_max, p.dx_max);
       total.dyz2_max = std::max(total.dyz2_max, p.dyz2_max);
       total.escaped |= p.escaped;
@@ -898,6 +940,18 @@ void Simulation::step(std::uint64_t count) {
       m.add_tangential_loss(-0.25 * dt * total.tangential_work[kick]);
     }
     return total;
+  };
+  auto pass = [&]<int kKicks, bool kDrift>() {
+    for_threads([&](Partial& p, std::size_t a, std::size_t b) {
+      advance_range.template operator()<kKicks, kDrift>(p, a, b);
+    });
+    return totals.template operator()<kKicks, kDrift>();
+  };
+  // A force evaluation that stops the run (an overlap beyond the limit, or a contact with dt
+  // beyond its stability limit) must leave the state where the forces were computed: no kick.
+  auto must_stop = [&](double deepest, std::size_t contacts) {
+    return deepest > scene_.max_overlap_fraction ||
+           (contacts > 0 && (dt > m.dt_limit_grain || dt > m.dt_limit_wall));
   };
 
   // Called only when dt is beyond a stability limit and some contact is open: stops the run at
@@ -969,13 +1023,29 @@ void Simulation::step(std::uint64_t count) {
       carry_contact_history();
       m.neighbors.release_previous();
     }
-    compute_forces(/*advance=*/true);
+    // The forces, then on each thread the closing half kick of its blocks (and the next step's
+    // opening one and drift), unless the evaluation must stop the run.
+    const bool last = s + 1 == count;
+    auto kick_after_forces = [&](unsigned t) {
+      double deepest = 0;
+      std::size_t contacts = 0;
+      for (unsigned u = 0; u < threads; ++u)
+        deepest = std::max(deepest, m.sums[u].deepest), contacts += m.sums[u].contacts;
+      if (must_stop(deepest, contacts)) return;
+      const std::size_t a = share_begin(t, true), b = std::max(a, share_begin(t + 1, true));
+      if (last)
+        advance_range.template operator()<1, false>(partial[t], a, b);
+      else
+        advance_range.template operator()<2, true>(partial[t], a, b);
+    };
+    compute_forces(/*advance=*/true, kick_after_forces);
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
     if (m.contacts > 0 && (dt > m.dt_limit_grain || dt > m.dt_limit_wall)) check_stability_limit();
-
-    // The closing half kick (and the next step's opening one and drift). Non-finite forces
-    // show up in its velocities, in the step that produced them.
-    moved = s + 1 < count ? pass.template operator()<2, true>() : pass.template operator()<1, false>();
+    // Non-finite forces show up in the kick's velocities, in the step that produced them.
+    if (must_stop(m.deepest_overlap, m.contacts))  // dt beyond a limit no open contact has
+      moved = last ? pass.template operator()<1, false>() : pass.template operator()<2, true>();
+    else
+      moved = last ? totals.template operator()<1, false>() : totals.template operator()<2, true>();
     if (!std::isfinite(moved.check)) report_escape();
   }
 }

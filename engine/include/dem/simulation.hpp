@@ -111,8 +111,13 @@ class Simulation {
  private:
   struct Impl;
   void compute_forces(bool advance);
-  template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction>
-  void compute_forces_impl(bool advance);
+  template <typename AfterForces>
+  void compute_forces(bool advance, AfterForces&& after_forces);
+  // after_forces(t) runs on each thread t once every force of the evaluation is final (all
+  // threads' spills and walls added), inside the same parallel region: step() kicks there.
+  template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction,
+            typename AfterForces>
+  void compute_forces_impl(bool advance, AfterForces&& after_forces);
   void carry_contact_history();
   void carry_springs(std::span<const std::uint32_t> old_offsets,
                      std::span<const std::uint32_t> old_partners, std::span<const double> old_x,
