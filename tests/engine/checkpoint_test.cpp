@@ -11,6 +11,8 @@
 
 #include <cstring>
 #include <filesystem>
+#include <functional>
+#include <memory>
 #include <stop_token>
 #include <vector>
 
@@ -48,6 +50,30 @@ SimulationState final_state_of(const Scene& scene) {
   Simulation sim(scene);
   sim.step(scene_steps(scene));
   return sim.checkpoint();
+}
+
+// Runs `scene` to step `at` (`inspect` sees it there), writes its checkpoint to `file`,
+// resumes a simulation from the file and runs it to the scene's end.
+std::unique_ptr<Simulation> resumed_to_the_end(
+    const Scene& scene, std::uint64_t at, const fs::path& file,
+    const std::function<void(const Simulation&, const SimulationState&)>& inspect = {}) {
+  {
+    Simulation sim(scene);
+    sim.step(at);
+    const SimulationState saved = sim.checkpoint();
+    if (inspect) inspect(sim, saved);
+    io::write_checkpoint_file(file, saved);
+  }
+  auto resumed = std::make_unique<Simulation>(scene, io::read_checkpoint_file(file));
+  resumed->step(scene_steps(scene) - at);
+  return resumed;
+}
+
+// How many grains a saved state holds away from their start-state place.
+std::size_t places_moved(const std::vector<std::uint32_t>& ids) {
+  std::size_t moved = 0;
+  for (std::size_t k = 0; k < ids.size(); ++k) moved += ids[k] != k;
+  return moved;
 }
 
 // Every number of the state, compared by bytes (== would call +0 and -0 equal).
@@ -253,8 +279,7 @@ TEST(Checkpoint, TheCaseFlowsWithContactsAndRebuilds) {
   // tests below restore a memory order that is not the start state's.
   const std::vector<std::uint32_t>& ids = ref.final_state.grain_id;
   ASSERT_EQ(ids.size(), 300u);
-  std::size_t moved = 0;
-  for (std::size_t k = 0; k < ids.size(); ++k) moved += ids[k] != k;
+  const std::size_t moved = places_moved(ids);
   test::report("grains_not_at_their_start_place", static_cast<double>(moved));
   EXPECT_GT(moved, 100u);
 }
@@ -361,19 +386,15 @@ TEST(Checkpoint, TwoThreadsResumeIsBitwiseIdentical) {
   EXPECT_GT(expected.neighbor_builds, 1u);  // rebuilt after both resume points
   for (const std::uint64_t at : {std::uint64_t{300}, std::uint64_t{3210}}) {
     SCOPED_TRACE("resumed at step " + std::to_string(at));
-    const fs::path file = temp_path("threads.h5");
-    {
-      Simulation sim(scene);
-      sim.step(at);
-      if (at == 300) {
-        EXPECT_EQ(sim.neighbor_rebuilds(), 1u);
-      }
-      io::write_checkpoint_file(file, sim.checkpoint());
-    }
-    Simulation resumed(scene, io::read_checkpoint_file(file));
-    EXPECT_EQ(resumed.checkpoint().threads, 2u);
-    resumed.step(scene_steps(scene) - at);
-    expect_bitwise_equal(resumed.checkpoint(), expected);
+    const auto resumed = resumed_to_the_end(
+        scene, at, temp_path("threads.h5"), [&](const Simulation& sim, const SimulationState&) {
+          if (at == 300) {
+            EXPECT_EQ(sim.neighbor_rebuilds(), 1u);
+          }
+        });
+    const SimulationState end = resumed->checkpoint();
+    EXPECT_EQ(end.threads, 2u);
+    expect_bitwise_equal(end, expected);
   }
 }
 
@@ -386,20 +407,12 @@ TEST(Checkpoint, UnequalGrainsResumeBitwiseIdentical) {
   scene.sort_interval = 2000;
   scene.duration = 0.6;
   const SimulationState expected = final_state_of(scene);
-  const fs::path file = temp_path("unequal.h5");
   const std::uint64_t at = 3999;  // the grains have left their cells since the reordering at 2000
-  {
-    Simulation sim(scene);
-    sim.step(at);
-    const SimulationState saved = sim.checkpoint();
-    std::size_t moved = 0;
-    for (std::size_t k = 0; k < saved.grain_id.size(); ++k) moved += saved.grain_id[k] != k;
-    EXPECT_GT(moved, 100u);  // the saved order is not the start state's
-    io::write_checkpoint_file(file, saved);
-  }
-  Simulation resumed(scene, io::read_checkpoint_file(file));
-  resumed.step(scene_steps(scene) - at);
-  expect_bitwise_equal(resumed.checkpoint(), expected);
+  const auto resumed = resumed_to_the_end(
+      scene, at, temp_path("unequal.h5"), [](const Simulation&, const SimulationState& saved) {
+        EXPECT_GT(places_moved(saved.grain_id), 100u);  // the saved order is not the start state's
+      });
+  expect_bitwise_equal(resumed->checkpoint(), expected);
 }
 
 // A file of an engine that never reordered grains has no grains/id: its order is the start
