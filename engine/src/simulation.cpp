@@ -14,6 +14,7 @@
 #endif
 
 #include "dem/contact_law.hpp"
+#include "find_contacts.hpp"
 #include "initial_packing.hpp"
 #include "neighbor_list.hpp"
 #include "periodic.hpp"
@@ -478,38 +479,21 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
       for (int c = 0; c < kLoad; ++c) load[c] += row_sum[c], row_sum[c] = 0;
     };
 
-    // The thread's pairs in blocks, three loops each: the first (vector lanes) finds the pairs
-    // in contact, about half of a dense bed's list in no predictable pattern, and which
+    // The thread's pairs in blocks, three loops each: the first (find_contacts.hpp) finds the
+    // pairs in contact, about half of a dense bed's list in no predictable pattern, and which
     // contacts have opened since the last evaluation: their springs are dropped (an open
     // contact loses its history, and the energy left in its spring, which the audit counts as
     // lost); the second (vector lanes, gathers) evaluates the contacts; the third adds them to
     // the grains in pair order.
     constexpr std::uint32_t kBlock = Impl::Batch::capacity;
+    static_assert(kBlock <= 64, "find_contacts takes blocks of at most 64 pairs");
+    const PairTestInput pair_test{pair_row, partner, x, y, z, radius, monodisperse, uniform_reach, period};
+    const PairSpringsView springs{spring_held, spring_x, spring_y, spring_z};
     const std::uint32_t k_end = offsets[end];
     for (std::uint32_t k0 = offsets[first]; k0 < k_end; k0 += kBlock) {
       const std::uint32_t size = std::min(kBlock, k_end - k0);
-      alignas(64) std::uint8_t touch[kBlock], opened[kBlock];
-#pragma omp simd
-      for (std::uint32_t p = 0; p < size; ++p) {
-        const std::uint32_t k = k0 + p, i = pair_row[k], j = partner[k];
-        const double rx = nearest_image(x[i] - x[j], period);
-        const double ry = y[i] - y[j], rz = z[i] - z[j];
-        const double reach = monodisperse ? uniform_reach : radius[i] + radius[j];
-        const bool in_contact = rx * rx + ry * ry + rz * rz < reach * reach;
-        touch[p] = in_contact;
-        if constexpr (kGrainHistory) {
-          opened[p] = spring_held[k] & !in_contact;
-          spring_held[k] = in_contact;
-        }
-      }
-      alignas(64) std::uint32_t pair[kBlock];
-      std::uint32_t count = 0;
-      for (std::uint32_t p = 0; p < size; ++p) {
-        pair[count] = k0 + p;
-        count += touch[p];
-        if constexpr (kGrainHistory)
-          if (opened[p]) spring_x[k0 + p] = spring_y[k0 + p] = spring_z[k0 + p] = 0.0;
-      }
+      alignas(64) std::uint32_t pair[kBlock + 8];
+      const std::uint32_t count = find_contacts<kGrainHistory>(pair_test, k0, size, pair, springs);
 #pragma omp simd
       for (std::uint32_t q = 0; q < count; ++q) {
         const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
