@@ -9,7 +9,7 @@
 #
 #   bench/peers/speed_peers.sh BUILD_DIR OUT_DIR [--scene a|b|c] [--steps N] [--repeat R]
 #                              [--codes "dem lammps liggghts"] [--threads "1 2"]
-#                              [--check [N] [--check-mu MU]]
+#                              [--cpus LIST] [--check [N] [--check-mu MU]]
 #
 #   BUILD_DIR  a build folder holding bench/dem-bench (and client/demctl for scene c's state)
 #   OUT_DIR    work files, runs.txt and the table (speed_<scene>.txt)
@@ -18,6 +18,10 @@
 #              c: W = 34, H~ = 4, theta = 50, 5,195 grains, fast and dilute: the study case
 #                 100 time units after its release (make_beds.sh ..._flow), with its velocities
 #   --steps    steps per run (default 20000), --repeat runs per configuration (default 3)
+#   --cpus LIST  pin every run (taskset -c): one thread or rank to LIST's first CPU, two to
+#              LIST, e.g. --cpus 0,1. The two vCPUs of the shared VMs these numbers come from
+#              ran the same binary 1.2-1.5 times apart at one moment and the other way round an
+#              hour later; pinned, a one-thread ratio compares the two codes on one core.
 #   --check N  instead of timing: LAMMPS and LIGGGHTS on 1 rank for N steps (default 500)
 #              from the scene's start state, <v_x> and kinetic energies side by side
 #   --check-mu MU  the check with friction MU for every contact (e.g. 1000: no contact slides,
@@ -36,6 +40,7 @@ helper="$here/speed_peers.py"
 [[ $# -ge 2 ]] || { sed -n '2,30p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 64; }
 build=$(cd "$1" && pwd); mkdir -p "$2"; out=$(cd "$2" && pwd); shift 2
 scene=a; steps=20000; repeat=3; codes="dem lammps liggghts"; threads="1 2"; check=0; check_mu=""
+cpus=""
 while [[ $# -gt 0 ]]; do
   case $1 in
     --scene) scene=$2; shift 2 ;;
@@ -43,6 +48,7 @@ while [[ $# -gt 0 ]]; do
     --repeat) repeat=$2; shift 2 ;;
     --codes) codes=$2; shift 2 ;;
     --threads) threads=$2; shift 2 ;;
+    --cpus) cpus=$2; shift 2 ;;
     --check)
       if [[ $# -gt 1 && $2 != --* ]]; then check=$2; shift 2; else check=500; shift; fi ;;
     --check-mu) check_mu=$2; shift 2 ;;
@@ -56,6 +62,11 @@ case $scene in
      state=w34_h4_theta50_flow.txt ;;
   *) echo "--scene: a, b or c" >&2; exit 64 ;;
 esac
+# pin_for N: the taskset prefix of a run on N threads or ranks (none without --cpus).
+pin_for() {
+  [[ -n $cpus ]] || return 0
+  if [[ $1 -eq 1 ]]; then echo "taskset -c ${cpus%%,*}"; else echo "taskset -c $cpus"; fi
+}
 bench="$build/bench/dem-bench"
 [[ -x $bench ]] || { echo "no $bench: ninja -C $build dem-bench" >&2; exit 66; }
 for c in $codes; do
@@ -93,7 +104,7 @@ peer() {
   every=$n; [[ $n -gt 0 ]] || every=1
   [[ $tag == check_* ]] && every=$(( n / 10 > 0 ? n / 10 : 1 ))
   rm -f "$work/$tag".cpu.*
-  (cd "$work" && RANK_CPU="$work/$tag.cpu" OMP_NUM_THREADS=1 nice -n 10 \
+  (cd "$work" && RANK_CPU="$work/$tag.cpu" OMP_NUM_THREADS=1 nice -n 10 $(pin_for "$np") \
      mpirun --allow-run-as-root --oversubscribe --bind-to none -x RANK_CPU -x OMP_NUM_THREADS \
        -np "$np" "$work/rank_time.sh" "$exe" -in "$tmpl" -log "$tag.log" -screen none \
        -var data "$out/start_$scene.data" -var width "$width" -var theta "$theta" \
@@ -132,7 +143,7 @@ for r in $(seq 1 "$repeat"); do
     for c in $codes; do
       tag="${c}_${t}_$r"
       if [[ $c == dem ]]; then
-        OMP_NUM_THREADS=$t nice -n 10 "$bench" "$case_file" --positions "$state" --steps "$steps" \
+        OMP_NUM_THREADS=$t nice -n 10 $(pin_for "$t") "$bench" "$case_file" --positions "$state" --steps "$steps" \
           --threads "$t" --json > "$work/$tag.json"
         "$py" -c "import json,sys; d=json.load(open(sys.argv[1])); print('dem $t $r', d['grains'], d['steps'], d['wall_seconds'], d['cpu_seconds'])" \
           "$work/$tag.json" >> "$runs"
@@ -150,5 +161,5 @@ for r in $(seq 1 "$repeat"); do
   done
 done
 
-title="scene $scene: $(basename "$case_file" .toml), $grains grains, start state $(basename "$state"), $steps steps at dt = $dt, $repeat repeat(s), load average $(cut -d' ' -f1-3 /proc/loadavg)"
+title="scene $scene: $(basename "$case_file" .toml), $grains grains, start state $(basename "$state"), $steps steps at dt = $dt, $repeat repeat(s)${cpus:+, pinned to CPUs $cpus}, load average $(cut -d' ' -f1-3 /proc/loadavg)"
 "$py" "$helper" table "$runs" "$title" | tee "$out/speed_$scene.txt"
