@@ -82,7 +82,7 @@ std::uint32_t find_contacts_scalar(const PairTestInput& in, std::uint32_t k0, st
 #if DEM_AVX512_CONTACT_TEST
 // The same test, eight pairs at a time: gathers of the centres, nearest_image as two masked
 // selects, the squared distance summed in the scalar form's order, and the contacts' indices
-// compressed out of the lane mask.
+// compressed out of the lane mask. The gathers take signed 32-bit indices: grains below 2^31.
 template <bool kHistory>
 std::uint32_t find_contacts_avx512(const PairTestInput& in, std::uint32_t k0, std::uint32_t size,
                                    std::uint32_t* pair, const PairSpringsView& springs) {
