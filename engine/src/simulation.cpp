@@ -823,11 +823,23 @@ void Simulation::step(std::uint64_t count) {
       const std::size_t size = std::min(kBlock, end - b0);
       // Per grain of the block: the works of each half kick, the momentum after the drift.
       alignas(64) double wn[2][kBlock], wt[2][kBlock], mx[kBlock], my[kBlock], mz[kBlock];
-#pragma omp simd reduction(+ : check) reduction(min : dx_min) reduction(max : dx_max, dyz2_max) \
-    reduction(| : escaped)
+      // And what the pass reduces over all grains, per grain here and reduced after the loop:
+      // with reductions in its clauses GCC 12 left this loop scalar.
+      alignas(64) double checks[kBlock], dxs[kBlock], dyz2s[kBlock];
+      alignas(64) std::uint8_t outside[kBlock];
+      // The block's loads, grain-major in Impl::loads, transposed: GCC 12 does not vectorise
+      // the loop below over a group of twelve strided loads.
+      alignas(64) double block_loads[kLoad][kBlock];
+      for (std::size_t q = 0; q < size; ++q)
+        for (int c = 0; c < kLoad; ++c) block_loads[c][q] = loads[(b0 + q) * kLoad + c];
+#pragma omp simd
       for (std::size_t q = 0; q < size; ++q) {
         const std::size_t i = b0 + q;
-        const double* const load = loads + i * kLoad;
+        struct {
+          const double (&from)[kLoad][kBlock];
+          std::size_t q;
+          double operator[](int c) const { return from[c][q]; }
+        } const load{block_loads, q};
         const double im = kUniform ? inv_mass0 : inv_mass[i];
         const double ax = h * load[kFx] * im, ay = h * load[kFy] * im, az = h * load[kFz] * im;
         double ux = vx[i], uy = vy[i], uz = vz[i];
@@ -837,7 +849,9 @@ void Simulation::step(std::uint64_t count) {
           const double ii = kUniform ? inv_inertia0 : inv_inertia[i];
           bx = h * load[kTx] * ii, by = h * load[kTy] * ii, bz = h * load[kTz] * ii;
         }
-        for (int kick = 0; kick < kKicks; ++kick) {
+        // Each half kick with its index a constant: with a loop over the kicks inside, GCC 12
+        // left this loop scalar.
+        auto half_kick = [&]<int kick>() {
           const double nx = ux + ax, ny = uy + ay, nz = uz + az;
           const double sumx = ux + nx, sumy = uy + ny, sumz = uz + nz;
           wn[kick][q] = load[kDnx] * sumx + load[kDny] * sumy + load[kDnz] * sumz;
@@ -848,11 +862,13 @@ void Simulation::step(std::uint64_t count) {
             wt[kick][q] = load[kFtx] * sumx + load[kFty] * sumy + load[kFtz] * sumz +
                           load[kTx] * (sx + mx_) + load[kTy] * (sy + my_) + load[kTz] * (sz + mz_);
             sx = mx_, sy = my_, sz = mz_;
-            if (kick == 0) check += (sx + sy + sz);
+            if constexpr (kick == 0) checks[q] = sx + sy + sz;
           }
           ux = nx, uy = ny, uz = nz;
-          if (kick == 0) check += (ux + uy + uz);
-        }
+          if constexpr (kick == 0) checks[q] = (kRotation ? checks[q] : 0.0) + (ux + uy + uz);
+        };
+        half_kick.template operator()<0>();
+        if constexpr (kKicks == 2) half_kick.template operator()<1>();
         vx[i] = ux, vy[i] = uy, vz[i] = uz;
         if constexpr (kRotation) wx[i] = sx, wy[i] = sy, wz[i] = sz;
         if constexpr (kDrift) {
@@ -864,12 +880,23 @@ void Simulation::step(std::uint64_t count) {
           // Written so that NaN fails too.
           const bool inside = xn >= 0 && xn < period && (!has_sides || (yn >= 0 && yn <= gap)) &&
                               (!has_base || zn >= 0) && std::isfinite(yn + zn);
-          escaped |= inside ? 0 : 1;
+          outside[q] = inside ? 0 : 1;
           const double dx = nearest_image(xn - x_built[i], period);
           const double dy = yn - y_built[i], dz = zn - z_built[i];
-          dx_min = std::min(dx_min, dx), dx_max = std::max(dx_max, dx);
-          dyz2_max = std::max(dyz2_max, dy * dy + dz * dz);
+          dxs[q] = dx, dyz2s[q] = dy * dy + dz * dz;
         }
+      }
+#pragma omp simd reduction(+ : check)
+      for (std::size_t q = 0; q < size; ++q) check += checks[q];
+      if constexpr (kDrift) {
+#pragma omp simd reduction(min : dx_min) reduction(max : dx_max, dyz2_max)
+        for (std::size_t q = 0; q < size; ++q) {
+          dx_min = std::min(dx_min, dxs[q]), dx_max = std::max(dx_max, dxs[q]);
+          dyz2_max = std::max(dyz2_max, dyz2s[q]);
+        }
+        std::uint8_t any_outside = 0;
+        for (std::size_t q = 0; q < size; ++q) any_outside |= outside[q];
+        escaped |= any_outside;
       }
       double* const out = sums_of_blocks + b0 / kBlock * kBlockSums;
       auto sum = [size](const double* values) {
