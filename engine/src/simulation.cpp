@@ -699,6 +699,14 @@ namespace {
 // A sum in eight lanes, each adding the values at the same index mod 8 in index order, then
 // the lanes in order: vectorised or not, the result is the same, and it depends only on the
 // values and their order.
+// One grain's values in a block transposed value-major (the kick/drift pass): value c of the
+// grain at `at` is at[c * kStride]. A named class: clang rejects the unnamed one a lambda held.
+template <std::size_t kStride>
+struct ColumnOf {
+  const double* at;
+  double operator[](int c) const { return at[static_cast<std::size_t>(c) * kStride]; }
+};
+
 struct LaneSums {
   double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   std::size_t next = 0;  // lane of the next value
@@ -835,11 +843,7 @@ void Simulation::step(std::uint64_t count) {
 #pragma omp simd
       for (std::size_t q = 0; q < size; ++q) {
         const std::size_t i = b0 + q;
-        struct {
-          const double (&from)[kLoad][kBlock];
-          std::size_t q;
-          double operator[](int c) const { return from[c][q]; }
-        } const load{block_loads, q};
+        const ColumnOf<kBlock> load{&block_loads[0][q]};
         const double im = kUniform ? inv_mass0 : inv_mass[i];
         const double ax = h * load[kFx] * im, ay = h * load[kFy] * im, az = h * load[kFz] * im;
         double ux = vx[i], uy = vy[i], uz = vz[i];
