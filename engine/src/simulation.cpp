@@ -18,6 +18,7 @@
 #include "initial_packing.hpp"
 #include "neighbor_list.hpp"
 #include "periodic.hpp"
+#include "transpose.hpp"
 
 namespace dem {
 
@@ -835,11 +836,10 @@ void Simulation::step(std::uint64_t count) {
       // with reductions in its clauses GCC 12 left this loop scalar.
       alignas(64) double checks[kBlock], dxs[kBlock], dyz2s[kBlock];
       alignas(64) std::uint8_t outside[kBlock];
-      // The block's loads, grain-major in Impl::loads, transposed: GCC 12 does not vectorise
-      // the loop below over a group of twelve strided loads.
+      // The block's loads, grain-major in Impl::loads, transposed (transpose.hpp): GCC 12 does
+      // not vectorise the loop below over a group of twelve strided loads.
       alignas(64) double block_loads[kLoad][kBlock];
-      for (std::size_t q = 0; q < size; ++q)
-        for (int c = 0; c < kLoad; ++c) block_loads[c][q] = loads[(b0 + q) * kLoad + c];
+      transpose_rows(loads + b0 * kLoad, size, block_loads);
 #pragma omp simd
       for (std::size_t q = 0; q < size; ++q) {
         const std::size_t i = b0 + q;
