@@ -697,9 +697,6 @@ void Simulation::compute_forces(bool advance, AfterForces&& after_forces) {
 }
 
 namespace {
-// A sum in eight lanes, each adding the values at the same index mod 8 in index order, then
-// the lanes in order: vectorised or not, the result is the same, and it depends only on the
-// values and their order.
 // One grain's values in a block transposed value-major (the kick/drift pass): value c of the
 // grain at `at` is at[c * kStride]. A named class: clang rejects the unnamed one a lambda held.
 template <std::size_t kStride>
@@ -708,6 +705,9 @@ struct ColumnOf {
   double operator[](int c) const { return at[static_cast<std::size_t>(c) * kStride]; }
 };
 
+// A sum in eight lanes, each adding the values at the same index mod 8 in index order, then
+// the lanes in order: vectorised or not, the result is the same, and it depends only on the
+// values and their order.
 struct LaneSums {
   double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   std::size_t next = 0;  // lane of the next value
@@ -848,6 +848,7 @@ void Simulation::step(std::uint64_t count) {
         const double ax = h * load[kFx] * im, ay = h * load[kFy] * im, az = h * load[kFz] * im;
         double ux = vx[i], uy = vy[i], uz = vz[i];
         double sx = 0, sy = 0, sz = 0, bx = 0, by = 0, bz = 0;
+        double spins = 0;  // their sum after the first half kick, for checks
         if constexpr (kRotation) {
           sx = wx[i], sy = wy[i], sz = wz[i];
           const double ii = kUniform ? inv_inertia0 : inv_inertia[i];
@@ -866,10 +867,10 @@ void Simulation::step(std::uint64_t count) {
             wt[kick][q] = load[kFtx] * sumx + load[kFty] * sumy + load[kFtz] * sumz +
                           load[kTx] * (sx + mx_) + load[kTy] * (sy + my_) + load[kTz] * (sz + mz_);
             sx = mx_, sy = my_, sz = mz_;
-            if constexpr (kick == 0) checks[q] = sx + sy + sz;
+            if constexpr (kick == 0) spins = sx + sy + sz;
           }
           ux = nx, uy = ny, uz = nz;
-          if constexpr (kick == 0) checks[q] = (kRotation ? checks[q] : 0.0) + (ux + uy + uz);
+          if constexpr (kick == 0) checks[q] = spins + (ux + uy + uz);
         };
         half_kick.template operator()<0>();
         if constexpr (kKicks == 2) half_kick.template operator()<1>();

@@ -61,6 +61,7 @@ Cloud make_cloud(bool monodisperse, std::uint64_t seed) {
 }
 
 struct Outcome {
+  std::vector<std::uint8_t> held_before;  // the springs' flags at start
   std::vector<std::uint32_t> contacts;
   std::vector<std::uint8_t> held;
   std::vector<double> sx, sy, sz;
@@ -76,6 +77,7 @@ Outcome run_blocks(const Cloud& c, std::uint32_t block, bool history, Test test)
     out.held.push_back(static_cast<std::uint8_t>(rng() & 1));
     out.sx.push_back(1.0 + k), out.sy.push_back(2.0 + k), out.sz.push_back(3.0 + k);
   }
+  out.held_before = out.held;
   const PairTestInput in{c.row.data(), c.partner.data(), c.x.data(), c.y.data(), c.z.data(),
                          c.radius.data(), c.monodisperse, c.reach, kPeriod};
   const PairSpringsView springs{out.held.data(), out.sx.data(), out.sy.data(), out.sz.data()};
@@ -100,9 +102,8 @@ TEST(FindContacts, ScalarFormMatchesTheDefinition) {
     const Outcome out = run_blocks(c, 64, true, scalar);
     std::vector<std::uint32_t> expected;
     std::size_t opened = 0, kept = 0;
-    std::mt19937_64 rng(7);  // the flags run_blocks drew
     for (std::uint32_t k = 0; k < c.row.size(); ++k) {
-      const bool was_held = rng() & 1;
+      const bool was_held = out.held_before[k];
       const bool touching = distance(c, c.row[k], c.partner[k]) < c.radius[c.row[k]] + c.radius[c.partner[k]];
       if (touching) expected.push_back(k);
       EXPECT_EQ(out.held[k], touching ? 1 : 0) << "pair " << k;
