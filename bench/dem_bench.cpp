@@ -205,17 +205,19 @@ int main(int argc, char** argv) {
           "{\"particle_steps_per_second\": %.6g, \"steps\": %llu, \"grains\": %zu, "
           "\"threads\": %u, \"wall_seconds\": %.6g, \"cpu_seconds\": %.6g, \"rebuilds\": %llu, "
           "\"contacts_per_grain\": %.6g, \"peak_rss_bytes\": %llu, \"state_bytes_per_grain\": "
-          "%.6g, \"simd\": \"%s\", \"omp_wait_policy\": \"%s\", \"command\": \"%s\"}\n",
+          "%.6g, \"energy_audit\": %s, \"simd\": \"%s\", \"omp_wait_policy\": \"%s\", "
+          "\"command\": \"%s\"}\n",
           throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
           wall, cpu, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
           static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
-          DEM_BENCH_SIMD, wait_policy.c_str(), json_escape(command).c_str());
+          scene.energy_audit ? "true" : "false", DEM_BENCH_SIMD, wait_policy.c_str(), json_escape(command).c_str());
     } else {
       std::printf("command:             %s\n", command.c_str());
       std::printf("simd:                %s\n", DEM_BENCH_SIMD);
       std::printf("OMP_WAIT_POLICY:     %s\n", wait_policy.c_str());
       std::printf("grains:              %zu\n", sim.grain_count());
       std::printf("threads:             %u\n", scene.threads);
+      std::printf("energy audit:        %s (run.energy_audit)\n", scene.energy_audit ? "on" : "off");
       std::printf("steps:               %llu (dt = %g)\n", static_cast<unsigned long long>(steps),
                   scene.dt);
       std::printf("wall seconds:        %.4f\n", wall);

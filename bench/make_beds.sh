@@ -51,7 +51,7 @@ flow_state() {  # STUDY_CASE: the fast, dilute state
   # The study case with a short duration: its transient's start is what makes grains fly; a
   # single thread because results are bitwise reproducible only for a given thread count.
   sed -e "s/^duration = .*/duration = $flow_time/" -e "s/^dt = .*/dt = $dt/" \
-      -e "s/^sample_interval = .*/sample_interval = $flow_time/" -e "s/^seed = .*/&\nthreads = 1/" \
+      -e "s/^seed = .*/&\nthreads = 1/" \
       "$src" > "$out/${c}_flow.toml"
   "$demctl" run "$out/${c}_flow.toml" -o "$out/${c}_flow.h5" > "$out/${c}_flow.log" 2>&1 ||
     { tail -3 "$out/${c}_flow.log" >&2; exit 1; }

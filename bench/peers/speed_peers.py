@@ -85,7 +85,7 @@ def cmd_table(a):
                                                 else float("nan"))
         if len(w) >= 9:
             ends.setdefault((code, t), []).append((float(w[7]), float(w[8])))
-    codes = [c for c in ("dem", "lammps", "liggghts") if any(k[0] == c for k in runs)]
+    codes = [c for c in ("dem", "dem-noaudit", "lammps", "liggghts") if any(k[0] == c for k in runs)]
     threads = sorted({k[1] for k in runs})
     print(a.title)
     for col, name in ((0, "wall-clock rate, grain-steps per wall second"),
@@ -96,10 +96,12 @@ def cmd_table(a):
             vals = [runs[k][r][col] for r in sorted(runs[k])]
             ok = [v for v in vals if v == v]
             med[k] = statistics.median(ok) if ok else float("nan")
-            print("  %-9s %d  %10.4g   %s" % (k[0], k[1], med[k], " ".join("%.3g" % v for v in vals)))
+            print("  %-11s %d  %10.4g   %s" % (k[0], k[1], med[k], " ".join("%.3g" % v for v in vals)))
         # Same-run ratios: runs of one repeat were interleaved, so they shared the machine's load.
-        pairs = [("dem", t, peer, t) for peer in ("lammps", "liggghts") for t in threads]
-        pairs += [("dem", 2, "dem", 1)] if 1 in threads and 2 in threads else []
+        ours = ("dem", "dem-noaudit")
+        pairs = [(c, t, peer, t) for c in ours for peer in ("lammps", "liggghts") for t in threads]
+        pairs += [(c, 2, c, 1) for c in ours] if 1 in threads and 2 in threads else []
+        pairs += [("dem-noaudit", t, "dem", t) for t in threads]
         for c1, t1, c2, t2 in pairs:
             if (c1, t1) not in runs or (c2, t2) not in runs:
                 continue
@@ -108,9 +110,9 @@ def cmd_table(a):
             r = [x for x in r if x == x]
             if not r:
                 continue
-            label = ("dem %d / dem %d thread" % (t1, t2)) if c2 == "dem" else \
-                    ("dem / %s, %d thread(s) / rank(s)" % (c2, t1))
-            print("  %-38s median %5.2f   same-run: %s" % (label, statistics.median(r),
+            label = ("%s %d / %s %d thread" % (c1, t1, c2, t2)) if c1 == c2 else \
+                    ("%s / %s, %d thread(s) / rank(s)" % (c1, c2, t1))
+            print("  %-44s median %5.2f   same-run: %s" % (label, statistics.median(r),
                                                           " ".join("%.2f" % x for x in r)))
     if ends:
         # Same physics: the peers' state after the timed steps (the start state is the same).

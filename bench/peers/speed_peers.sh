@@ -8,7 +8,7 @@
 # the ratios of one repeat share the machine's load; the tables give medians over repeats.
 #
 #   bench/peers/speed_peers.sh BUILD_DIR OUT_DIR [--scene a|b|c] [--steps N] [--repeat R]
-#                              [--codes "dem lammps liggghts"] [--threads "1 2"]
+#                              [--codes "dem dem-noaudit lammps liggghts"] [--threads "1 2"]
 #                              [--cpus LIST] [--check [N] [--check-mu MU]]
 #
 #   BUILD_DIR  a build folder holding bench/dem-bench (and client/demctl for scene c's state)
@@ -17,6 +17,8 @@
 #              b: the same at W = 68, 20,779 grains
 #              c: W = 34, H~ = 4, theta = 50, 5,195 grains, fast and dilute: the study case
 #                 100 time units after its release (make_beds.sh ..._flow), with its velocities
+#   --codes    dem: the case as it is (the energy audit on, the default); dem-noaudit: the same
+#              with run.energy_audit = false, the peers' work (they measure no losses)
 #   --steps    steps per run (default 20000), --repeat runs per configuration (default 3)
 #   --cpus LIST  pin every run (taskset -c): one thread or rank to LIST's first CPU, two to
 #              LIST, e.g. --cpus 0,1. The two vCPUs of the shared VMs these numbers come from
@@ -73,8 +75,8 @@ for c in $codes; do
   case $c in
     lammps) command -v lmp >/dev/null || { echo "no lmp: apt-get install -y lammps" >&2; exit 69; } ;;
     liggghts) command -v liggghts >/dev/null || { echo "no liggghts: apt-get install -y liggghts" >&2; exit 69; } ;;
-    dem) ;;
-    *) echo "--codes: dem, lammps, liggghts" >&2; exit 64 ;;
+    dem|dem-noaudit) ;;
+    *) echo "--codes: dem, dem-noaudit, lammps, liggghts" >&2; exit 64 ;;
   esac
 done
 "$root/bench/make_beds.sh" "$build" --scenes "$bed" >&2
@@ -85,6 +87,10 @@ read -r length width theta dt <<< "$("$py" "$helper" scene "$case_file")"
 read -r -a lvars <<< "$("$py" "$here/crosscheck.py" lammps-vars)"
 grains=$(grep -c -v '^#' "$state")
 work="$out/work_$scene"; mkdir -p "$work"
+# dem-noaudit: the case with run.energy_audit = false (the case files set no energy_audit).
+grep -q '^energy_audit' "$case_file" && { echo "$case_file sets energy_audit" >&2; exit 65; }
+sed 's/^\[run\]$/&\nenergy_audit = false/' "$case_file" > "$work/noaudit.toml"
+grep -q '^energy_audit = false' "$work/noaudit.toml" || { echo "$case_file has no [run]" >&2; exit 65; }
 # Each rank under /usr/bin/time: mpirun does not pass its ranks' CPU time on to its parent.
 cat > "$work/rank_time.sh" <<'SH'
 #!/bin/sh
@@ -142,10 +148,11 @@ for r in $(seq 1 "$repeat"); do
   for t in $threads; do
     for c in $codes; do
       tag="${c}_${t}_$r"
-      if [[ $c == dem ]]; then
-        OMP_NUM_THREADS=$t nice -n 10 $(pin_for "$t") "$bench" "$case_file" --positions "$state" --steps "$steps" \
+      if [[ $c == dem || $c == dem-noaudit ]]; then
+        run_case=$case_file; [[ $c == dem ]] || run_case=$work/noaudit.toml
+        OMP_NUM_THREADS=$t nice -n 10 $(pin_for "$t") "$bench" "$run_case" --positions "$state" --steps "$steps" \
           --threads "$t" --json > "$work/$tag.json"
-        "$py" -c "import json,sys; d=json.load(open(sys.argv[1])); print('dem $t $r', d['grains'], d['steps'], d['wall_seconds'], d['cpu_seconds'])" \
+        "$py" -c "import json,sys; d=json.load(open(sys.argv[1])); print('$c $t $r', d['grains'], d['steps'], d['wall_seconds'], d['cpu_seconds'])" \
           "$work/$tag.json" >> "$runs"
       else
         peer "$c" "$t" "$steps" "$tag"

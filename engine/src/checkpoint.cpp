@@ -84,6 +84,9 @@ std::uint64_t scene_hash(const Scene& scene, bool with_sort_interval) {
   h.add(scene.neighbor_skin);
   if (with_sort_interval) h.add(scene.sort_interval);
   h.add(scene.max_overlap_fraction);
+  // Only when off: the hash of an audited scene is the one engines before the option wrote.
+  // The loads a checkpoint holds differ with it (Simulation::checkpoint).
+  if (!scene.energy_audit) h.add(std::uint32_t{0xa0d17});
   return h.value();
 }
 
@@ -109,6 +112,13 @@ std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& sce
     return "run.sort_interval: the checkpoint is of this case but was written before "
            "run.sort_interval existed (its scene fingerprint leaves the sort interval out; "
            "everything else matches); finish the run with the engine that started it";
+  Scene flipped = scene;
+  flipped.energy_audit = !scene.energy_audit;
+  if (saved.hash == scene_hash(flipped, /*with_sort_interval=*/true))
+    return std::string("run.energy_audit: the checkpoint is of this case but was written with "
+                       "the energy audit ") +
+           (flipped.energy_audit ? "on" : "off") + ", and this scene has it " +
+           (scene.energy_audit ? "on" : "off") + "; resume with the setting it was written with";
   std::ostringstream why;
   why.precision(12);  // enough to tell them apart, short enough to read
   const auto field = [&](const char* name, auto a, auto b) {
@@ -123,7 +133,7 @@ std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& sce
   why << "the checkpoint is of another case (scene fingerprint " << std::hex << saved.hash
       << ", this scene's " << now.hash << std::dec
       << ": geometry, gravity, walls, grains, start state, materials, dt, seed, skin, sort "
-         "interval or overlap limit differ)";
+         "interval, overlap limit or energy audit differ)";
   return why.str();
 }
 

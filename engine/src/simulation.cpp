@@ -54,18 +54,27 @@ double stability_limit(const MaterialPair& pair, double effective_mass) {
 
 }  // namespace
 
-// What the force evaluation leaves per grain for the kicks, interleaved (Impl::loads): the
-// force and the dissipative part of the normal contact forces (mg), then the tangential contact
-// forces (mg) and the torque (mgD), which frictionless scenes leave at zero. The works of the
-// dissipative normal and the tangential forces in the kicks are the audit's measure of the
-// losses (see step()).
-enum LoadSlot : int { kFx, kFy, kFz, kDnx, kDny, kDnz, kFtx, kFty, kFtz, kTx, kTy, kTz };
-constexpr int kLoad = 12, kFrictionlessLoad = 6;
+// What the force evaluation leaves per grain for the kicks, interleaved (Impl::loads), kStride
+// values per grain: the force (mg); with the energy audit (Scene::energy_audit) the dissipative
+// part of the normal contact forces and the tangential contact forces (mg), whose works in the
+// kicks are the audit's measure of the losses (see step()); then the torque (mgD). Frictionless
+// scenes leave the torque (and the tangential forces) at zero: a contact adds kFrictionless.
+// Without the audit a contact adds half as much to each grain, and the kicks read half as much.
+template <bool kAudit>
+struct LoadLayout {
+  static constexpr int kFx = 0, kFy = 1, kFz = 2;
+  static constexpr int kDnx = 3, kDny = 4, kDnz = 5, kFtx = 6, kFty = 7, kFtz = 8;  // audit only
+  static constexpr int kTx = kAudit ? 9 : 3, kTy = kTx + 1, kTz = kTx + 2;
+  static constexpr int kStride = kAudit ? 12 : 6;
+  static constexpr int kFrictionless = kAudit ? 6 : 3;
+};
+constexpr int load_stride(bool audit) { return audit ? LoadLayout<true>::kStride : LoadLayout<false>::kStride; }
 
 struct Simulation::Impl {
   explicit Impl(const Scene& scene)
       : neighbors(scene.length, scene.width, scene.neighbor_skin, thread_count(scene)) {
     threads = thread_count(scene);
+    stride = load_stride(scene.energy_audit);
   }
   static unsigned thread_count(const Scene& scene) {
 #ifdef _OPENMP
@@ -97,12 +106,13 @@ struct Simulation::Impl {
   bool monodisperse = true;
   PairCoefficients grain_grain, grain_wall;
 
-  // Per grain, from the last force evaluation: the dissipative part of the normal contact
-  // forces (damping, clip) and the tangential contact forces. Their work in the kicks is
-  // measured for the energy audit (see step()).
-  // Interleaved, kLoad per grain (Load): what a contact adds to both its grains lies together,
-  // in two cache lines, and the pair loop's additions to grain j cost a few vector operations.
+  // Per grain, from the last force evaluation (LoadLayout): the force and torque and, with the
+  // energy audit, the dissipative part of the normal contact forces (damping, clip) and the
+  // tangential contact forces, whose work in the kicks the audit measures (see step()).
+  // Interleaved, `stride` per grain: what a contact adds to both its grains lies together, in
+  // one or two cache lines, and the pair loop's additions to grain j cost a few vector operations.
   std::vector<double> loads;
+  int stride = LoadLayout<true>::kStride;
   double spring_energy = 0;  // (1/2) k_t |xi|^2 over all contacts, at the last evaluation
   // All the tangential losses, measured; dissipated.tangential_damping sums the contacts'
   // estimates of the damping part, and sliding is the rest.
@@ -132,7 +142,7 @@ struct Simulation::Impl {
   // same run to run for a given thread count, without atomics.
   struct Spill {
     std::uint32_t begin = 0, size = 0;  // grains [begin, begin + size)
-    std::vector<double> values;         // kLoad per grain, as Impl::loads
+    std::vector<double> values;         // stride per grain, as Impl::loads
     void clear() { std::fill(values.begin(), values.end(), 0.0); }
   };
   struct alignas(64) Sums {  // one cache line each: no false sharing between threads
@@ -170,7 +180,7 @@ struct Simulation::Impl {
       Spill& s = spills[t];
       s.begin = rows[t + 1];
       s.size = top > s.begin ? top - s.begin : 0;
-      s.values.resize(std::size_t{s.size} * kLoad);
+      s.values.resize(std::size_t{s.size} * stride);
       // Spills of a list with far partners (grains in no spatial order) would keep all that
       // memory: give back what is much more than needed.
       if (s.values.capacity() > 2 * s.values.size() + 1024) s.values.shrink_to_fit();
@@ -214,7 +224,7 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
 
   impl_ = std::make_unique<Impl>(scene_);
   impl_->wall_springs.assign(n * kWallCount, Vec3::Zero());
-  impl_->loads.assign(n * kLoad, 0.0);
+  impl_->loads.assign(n * impl_->stride, 0.0);
   // Equal grains: one mass and one radius (the kernels then read neither per pair).
   impl_->monodisperse =
       std::all_of(g.mass.begin(), g.mass.end(), [&](double m) { return m == g.mass.front(); }) &&
@@ -374,8 +384,10 @@ Simulation::PairSprings Simulation::reorder_grains() {
 }
 
 template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction,
-          typename AfterForces>
+          bool kAudit, typename AfterForces>
 void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
+  using L = LoadLayout<kAudit>;
+  constexpr int kStride = L::kStride;
   GrainArrays& g = grains_;
   Impl& m = *impl_;
   const std::size_t n = g.size();
@@ -408,17 +420,31 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     const double tfx = b.tx[q], tfy = b.ty[q], tfz = b.tz[q];
     const double fx = f_n * nx + tfx, fy = f_n * ny + tfy, fz = f_n * nz + tfz;
     const double dnx = d * nx, dny = d * ny, dnz = d * nz;
-    constexpr int kUsed = kFriction ? kLoad : kFrictionlessLoad;
+    constexpr int kUsed = kFriction ? kStride : L::kFrictionless;
     double tx, ty, tz;
     contact_torque(radius[i], nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
-    const double to_i[kLoad] = {fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, tx, ty, tz};
+    double to_i[kStride];
+    if constexpr (kAudit) {
+      const double values[] = {fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, tx, ty, tz};
+      std::copy(values, values + kStride, to_i);
+    } else {
+      const double values[] = {fx, fy, fz, tx, ty, tz};
+      std::copy(values, values + kStride, to_i);
+    }
     for (int c = 0; c < kUsed; ++c) load_i[c] += to_i[c];
     if (!j_is_grain) return;
     // j receives -F_t at +R_j n: the same torque per unit radius.
     contact_torque(radius[j], nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
-    const double to_j[kLoad] = {-fx, -fy, -fz, -dnx, -dny, -dnz, -tfx, -tfy, -tfz, tx, ty, tz};
-    double* const load_j = j < end ? loads + std::size_t{j} * kLoad
-                                   : spill.values.data() + std::size_t{j - spill.begin} * kLoad;
+    double to_j[kStride];
+    if constexpr (kAudit) {
+      const double values[] = {-fx, -fy, -fz, -dnx, -dny, -dnz, -tfx, -tfy, -tfz, tx, ty, tz};
+      std::copy(values, values + kStride, to_j);
+    } else {
+      const double values[] = {-fx, -fy, -fz, tx, ty, tz};
+      std::copy(values, values + kStride, to_j);
+    }
+    double* const load_j = j < end ? loads + std::size_t{j} * kStride
+                                   : spill.values.data() + std::size_t{j - spill.begin} * kStride;
     for (int c = 0; c < kUsed; ++c) load_j[c] += to_j[c];
   };
   auto add_sums = [](Impl::Sums& sums, const auto& b, std::size_t q, double reach,
@@ -436,12 +462,12 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
 
   auto body = [&](unsigned t) {
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
-    std::fill(loads + std::size_t{first} * kLoad, loads + std::size_t{end} * kLoad, 0.0);
+    std::fill(loads + std::size_t{first} * kStride, loads + std::size_t{end} * kStride, 0.0);
     for (std::uint32_t i = first; i < end; ++i) {
-      double* const load = loads + std::size_t{i} * kLoad;
-      load[kFx] = g.mass[i] * gravity.x();
-      load[kFy] = g.mass[i] * gravity.y();
-      load[kFz] = g.mass[i] * gravity.z();
+      double* const load = loads + std::size_t{i} * kStride;
+      load[L::kFx] = g.mass[i] * gravity.x();
+      load[L::kFy] = g.mass[i] * gravity.y();
+      load[L::kFz] = g.mass[i] * gravity.z();
     }
     Impl::Spill& spill = m.spills[t];
     spill.clear();
@@ -473,11 +499,11 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     // row's sum does not depend on which open pairs the list holds). No pair has j == i, and
     // rows come in order, so a grain's sum as j of earlier rows is complete before its own.
     std::uint32_t row = first;
-    alignas(64) double row_sum[kLoad] = {};
+    alignas(64) double row_sum[kStride] = {};
     auto flush_row = [&] {
       if (row >= end) return;  // a thread without grains
-      double* const load = loads + std::size_t{row} * kLoad;
-      for (int c = 0; c < kLoad; ++c) load[c] += row_sum[c], row_sum[c] = 0;
+      double* const load = loads + std::size_t{row} * kStride;
+      for (int c = 0; c < kStride; ++c) load[c] += row_sum[c], row_sum[c] = 0;
     };
 
     // The thread's pairs in blocks, three loops each: the first (find_contacts.hpp) finds the
@@ -570,7 +596,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
             spring = Vec3(b.sx[q], b.sy[q], b.sz[q]);
           }
           add_sums(sums, b, q, 2 * radius[i], i, UINT32_MAX - w);
-          add_contact.template operator()<kWallFriction>(b, q, i, loads + std::size_t{i} * kLoad, 0,
+          add_contact.template operator()<kWallFriction>(b, q, i, loads + std::size_t{i} * kStride, 0,
                                                          false, end, m.spills[t]);
         }
       };
@@ -613,9 +639,9 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
       const std::uint32_t lo = std::max(first, s.begin);
       const std::uint32_t hi = std::min<std::uint32_t>(end, s.begin + s.size);
       if (lo >= hi) continue;
-      double* const to = loads + std::size_t{lo} * kLoad;
-      const double* const from = s.values.data() + std::size_t{lo - s.begin} * kLoad;
-      const std::size_t count = std::size_t{hi - lo} * kLoad;
+      double* const to = loads + std::size_t{lo} * kStride;
+      const double* const from = s.values.data() + std::size_t{lo - s.begin} * kStride;
+      const std::size_t count = std::size_t{hi - lo} * kStride;
       for (std::size_t c = 0; c < count; ++c) to[c] += from[c];
     }
   };
@@ -674,26 +700,30 @@ void Simulation::compute_forces(bool advance) {
 template <typename AfterForces>
 void Simulation::compute_forces(bool advance, AfterForces&& after_forces) {
   // One kernel per combination the scene needs, chosen here, not inside the contact loop: a
-  // frictionless pair type computes no tangential force, history or torque.
+  // frictionless pair type computes no tangential force, history or torque; a run without the
+  // energy audit keeps no dissipative or tangential sums per grain.
   using enum TangentialLaw;
   const bool gg = scene_.grain_grain.tangential == kHistory;
   const bool gw = scene_.grain_wall.tangential == kHistory;
   const bool fg = scene_.grain_grain.has_friction(), fw = scene_.grain_wall.has_friction();
   const int which = (gg ? 8 : 0) | (fg ? 4 : 0) | (gw ? 2 : 0) | (fw ? 1 : 0);
-  switch (which) {
-    case 15: return compute_forces_impl<kHistory, true, kHistory, true>(advance, after_forces);
-    case 14: return compute_forces_impl<kHistory, true, kHistory, false>(advance, after_forces);
-    case 13: return compute_forces_impl<kHistory, true, kViscous, true>(advance, after_forces);
-    case 12: return compute_forces_impl<kHistory, true, kViscous, false>(advance, after_forces);
-    case 11: case 3: return compute_forces_impl<kHistory, false, kHistory, true>(advance, after_forces);
-    case 10: case 2: return compute_forces_impl<kHistory, false, kHistory, false>(advance, after_forces);
-    case 9: case 1: return compute_forces_impl<kHistory, false, kViscous, true>(advance, after_forces);
-    case 8: case 0: return compute_forces_impl<kHistory, false, kViscous, false>(advance, after_forces);
-    case 7: return compute_forces_impl<kViscous, true, kHistory, true>(advance, after_forces);
-    case 6: return compute_forces_impl<kViscous, true, kHistory, false>(advance, after_forces);
-    case 5: return compute_forces_impl<kViscous, true, kViscous, true>(advance, after_forces);
-    default: return compute_forces_impl<kViscous, true, kViscous, false>(advance, after_forces);  // 4
-  }
+  auto with_audit = [&]<bool kAudit>() {
+    switch (which) {
+      case 15: return compute_forces_impl<kHistory, true, kHistory, true, kAudit>(advance, after_forces);
+      case 14: return compute_forces_impl<kHistory, true, kHistory, false, kAudit>(advance, after_forces);
+      case 13: return compute_forces_impl<kHistory, true, kViscous, true, kAudit>(advance, after_forces);
+      case 12: return compute_forces_impl<kHistory, true, kViscous, false, kAudit>(advance, after_forces);
+      case 11: case 3: return compute_forces_impl<kHistory, false, kHistory, true, kAudit>(advance, after_forces);
+      case 10: case 2: return compute_forces_impl<kHistory, false, kHistory, false, kAudit>(advance, after_forces);
+      case 9: case 1: return compute_forces_impl<kHistory, false, kViscous, true, kAudit>(advance, after_forces);
+      case 8: case 0: return compute_forces_impl<kHistory, false, kViscous, false, kAudit>(advance, after_forces);
+      case 7: return compute_forces_impl<kViscous, true, kHistory, true, kAudit>(advance, after_forces);
+      case 6: return compute_forces_impl<kViscous, true, kHistory, false, kAudit>(advance, after_forces);
+      case 5: return compute_forces_impl<kViscous, true, kViscous, true, kAudit>(advance, after_forces);
+      default: return compute_forces_impl<kViscous, true, kViscous, false, kAudit>(advance, after_forces);  // 4
+    }
+  };
+  scene_.energy_audit ? with_audit.template operator()<true>() : with_audit.template operator()<false>();
 }
 
 namespace {
@@ -802,8 +832,10 @@ void Simulation::step(std::uint64_t count) {
   // kKicks half kicks (1 or 2) then, if kDrift, a drift. kUniform: all grains alike (the mass
   // is a function of the diameter), so their mass and inertia are scalars, not arrays to read.
   const bool uniform = m.monodisperse && n > 0;
-  auto advance = [&]<bool kRotation, bool kUniform, int kKicks, bool kDrift>(
+  auto advance = [&]<bool kRotation, bool kUniform, bool kAudit, int kKicks, bool kDrift>(
                      Partial& p, std::size_t first, std::size_t end) {
+    using L = LoadLayout<kAudit>;
+    constexpr int kStride = L::kStride;
     double* const x = g.x.data();
     double* const y = g.y.data();
     double* const z = g.z.data();
@@ -838,34 +870,37 @@ void Simulation::step(std::uint64_t count) {
       alignas(64) std::uint8_t outside[kBlock];
       // The block's loads, grain-major in Impl::loads, transposed (transpose.hpp): GCC 12 does
       // not vectorise the loop below over a group of twelve strided loads.
-      alignas(64) double block_loads[kLoad][kBlock];
-      transpose_rows(loads + b0 * kLoad, size, block_loads);
+      alignas(64) double block_loads[kStride][kBlock];
+      transpose_rows(loads + b0 * kStride, size, block_loads);
 #pragma omp simd
       for (std::size_t q = 0; q < size; ++q) {
         const std::size_t i = b0 + q;
         const ColumnOf<kBlock> load{&block_loads[0][q]};
         const double im = kUniform ? inv_mass0 : inv_mass[i];
-        const double ax = h * load[kFx] * im, ay = h * load[kFy] * im, az = h * load[kFz] * im;
+        const double ax = h * load[L::kFx] * im, ay = h * load[L::kFy] * im, az = h * load[L::kFz] * im;
         double ux = vx[i], uy = vy[i], uz = vz[i];
         double sx = 0, sy = 0, sz = 0, bx = 0, by = 0, bz = 0;
         double spins = 0;  // their sum after the first half kick, for checks
         if constexpr (kRotation) {
           sx = wx[i], sy = wy[i], sz = wz[i];
           const double ii = kUniform ? inv_inertia0 : inv_inertia[i];
-          bx = h * load[kTx] * ii, by = h * load[kTy] * ii, bz = h * load[kTz] * ii;
+          bx = h * load[L::kTx] * ii, by = h * load[L::kTy] * ii, bz = h * load[L::kTz] * ii;
         }
         // Each half kick with its index a constant: with a loop over the kicks inside, GCC 12
         // left this loop scalar.
         auto half_kick = [&]<int kick>() {
           const double nx = ux + ax, ny = uy + ay, nz = uz + az;
           const double sumx = ux + nx, sumy = uy + ny, sumz = uz + nz;
-          wn[kick][q] = load[kDnx] * sumx + load[kDny] * sumy + load[kDnz] * sumz;
+          if constexpr (kAudit)
+            wn[kick][q] = load[L::kDnx] * sumx + load[L::kDny] * sumy + load[L::kDnz] * sumz;
           if constexpr (kRotation) {
             const double mx_ = sx + bx, my_ = sy + by, mz_ = sz + bz;
             // Torques come from the tangential forces only (normal forces pass through the
             // centres).
-            wt[kick][q] = load[kFtx] * sumx + load[kFty] * sumy + load[kFtz] * sumz +
-                          load[kTx] * (sx + mx_) + load[kTy] * (sy + my_) + load[kTz] * (sz + mz_);
+            if constexpr (kAudit)
+              wt[kick][q] = load[L::kFtx] * sumx + load[L::kFty] * sumy + load[L::kFtz] * sumz +
+                            load[L::kTx] * (sx + mx_) + load[L::kTy] * (sy + my_) +
+                            load[L::kTz] * (sz + mz_);
             sx = mx_, sy = my_, sz = mz_;
             if constexpr (kick == 0) spins = sx + sy + sz;
           }
@@ -910,11 +945,8 @@ void Simulation::step(std::uint64_t count) {
         return lanes.total();
       };
       for (int kick = 0; kick < kKicks; ++kick) {
-        out[kNormal0 + kick] = sum(wn[kick]);
-        if constexpr (kRotation)
-          out[kTangential0 + kick] = sum(wt[kick]);
-        else
-          out[kTangential0 + kick] = 0;
+        out[kNormal0 + kick] = kAudit ? sum(wn[kick]) : 0;
+        out[kTangential0 + kick] = kAudit && kRotation ? sum(wt[kick]) : 0;
       }
       if constexpr (kDrift)
         out[kMomentumX] = sum(mx), out[kMomentumY] = sum(my), out[kMomentumZ] = sum(mz);
@@ -922,9 +954,13 @@ void Simulation::step(std::uint64_t count) {
     p = Partial{{0, 0}, {0, 0}, check, 0, 0, 0, dx_min, dx_max, dyz2_max, escaped};
   };
   // One thread's blocks of a pass, with the kernel the scene needs.
+  const bool audit = scene_.energy_audit;
   auto advance_range = [&]<int kKicks, bool kDrift>(Partial& p, std::size_t a, std::size_t b) {
     auto run = [&]<bool kRotation, bool kUniform>() {
-      advance.template operator()<kRotation, kUniform, kKicks, kDrift>(p, a, b);
+      if (audit)
+        advance.template operator()<kRotation, kUniform, true, kKicks, kDrift>(p, a, b);
+      else
+        advance.template operator()<kRotation, kUniform, false, kKicks, kDrift>(p, a, b);
     };
     if (rotation)
       uniform ? run.template operator()<true, true>() : run.template operator()<true, false>();
@@ -1128,6 +1164,11 @@ EnergyAudit Simulation::energy() const {
   const double mechanical = e.kinetic_translational + e.kinetic_rotational + e.elastic;
   e.residual = e.gravity_work - (mechanical - m.initial_mechanical) -
                (e.dissipated_normal_damping + e.dissipated_tangential_damping + e.dissipated_sliding);
+  if (!scene_.energy_audit) {
+    const double unmeasured = std::numeric_limits<double>::quiet_NaN();
+    e.dissipated_normal_damping = e.dissipated_tangential_damping = e.dissipated_sliding = unmeasured;
+    e.residual = unmeasured;
+  }
   return e;
 }
 
@@ -1161,7 +1202,7 @@ std::vector<GrainInit> Simulation::grain_states() const {
 // Empty unless the sample's energy balance is off by more than the scene allows (see
 // Scene::max_energy_residual_fraction): then why, for the run's failure message.
 std::string Simulation::energy_balance_fault(const Sample& s) const {
-  if (scene_.max_energy_residual_fraction <= 0) return {};
+  if (!scene_.energy_audit || scene_.max_energy_residual_fraction <= 0) return {};
   const EnergyAudit& e = s.energy;
   const double moved = std::abs(e.gravity_work) + std::abs(e.dissipated_normal_damping) +
                        std::abs(e.dissipated_tangential_damping) +
@@ -1261,6 +1302,19 @@ RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token
 
 namespace {
 
+// The checkpoint's per-grain vectors of Impl::loads, in LoadLayout's order for the audit or
+// not; by default all of them.
+template <typename State>
+auto load_slots(State& s, bool audit = true) {
+  using Slot = decltype(&s.fx);
+  std::vector<Slot> slots = {&s.fx, &s.fy, &s.fz};
+  if (audit)
+    slots.insert(slots.end(), {&s.dissipative_normal_x, &s.dissipative_normal_y,
+                               &s.dissipative_normal_z, &s.tangential_x, &s.tangential_y,
+                               &s.tangential_z});
+  slots.insert(slots.end(), {&s.tx, &s.ty, &s.tz});
+  return slots;
+}
 
 // The scene the resumed simulation is first built from: the checkpoint's grains as its start
 // state (no random packing is drawn), after checking the checkpoint is of `scene` and whole.
@@ -1337,14 +1391,11 @@ SimulationState Simulation::checkpoint() const {
   s.grain_id = m.ids;
   s.diameter.resize(n);
   for (std::size_t i = 0; i < n; ++i) s.diameter[i] = 2 * g.radius[i];  // exact: radius = d / 2
-  std::vector<double>* const slots[kLoad] = {
-      &s.fx, &s.fy, &s.fz, &s.dissipative_normal_x, &s.dissipative_normal_y,
-      &s.dissipative_normal_z, &s.tangential_x, &s.tangential_y, &s.tangential_z,
-      &s.tx, &s.ty, &s.tz};
-  for (int c = 0; c < kLoad; ++c) {
-    slots[c]->resize(n);
-    for (std::size_t i = 0; i < n; ++i) (*slots[c])[i] = m.loads[i * kLoad + c];
-  }
+  // Without the audit the dissipative and tangential sums are not kept: zeros.
+  for (std::vector<double>* v : load_slots(s)) v->assign(n, 0.0);
+  const auto slots = load_slots(s, scene_.energy_audit);
+  for (std::size_t c = 0; c < slots.size(); ++c)
+    for (std::size_t i = 0; i < n; ++i) (*slots[c])[i] = m.loads[i * m.stride + c];
   const auto xb = m.neighbors.x_at_build(), yb = m.neighbors.y_at_build(),
              zb = m.neighbors.z_at_build();
   s.x_at_build.assign(xb.begin(), xb.end());
@@ -1402,12 +1453,9 @@ void Simulation::restore(const SimulationState& s) {
   g.x = s.x, g.y = s.y, g.z = s.z;
   g.vx = s.vx, g.vy = s.vy, g.vz = s.vz;
   g.wx = s.wx, g.wy = s.wy, g.wz = s.wz;
-  const std::vector<double>* const slots[kLoad] = {
-      &s.fx, &s.fy, &s.fz, &s.dissipative_normal_x, &s.dissipative_normal_y,
-      &s.dissipative_normal_z, &s.tangential_x, &s.tangential_y, &s.tangential_z,
-      &s.tx, &s.ty, &s.tz};
-  for (int c = 0; c < kLoad; ++c)
-    for (std::size_t i = 0; i < n; ++i) m.loads[i * kLoad + c] = (*slots[c])[i];
+  const auto slots = load_slots(s, scene_.energy_audit);
+  for (std::size_t c = 0; c < slots.size(); ++c)
+    for (std::size_t i = 0; i < n; ++i) m.loads[i * m.stride + c] = (*slots[c])[i];
 
   // The list of the run that saved the state, rebuilt from the positions it was built from.
   GrainArrays at_build = g;

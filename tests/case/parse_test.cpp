@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <iostream>
+#include <iterator>
 #include <fstream>
 #include <regex>
 #include <sstream>
@@ -25,8 +27,21 @@ TEST(Examples, EveryExampleParsesAndValidates) {
     if (e.path().extension() == ".toml" || e.path().extension() == ".json")
       files.push_back(e.path());
   ASSERT_GE(files.size(), 26u) << "quick, positions_example and the 24 study cases";
+  // The study's continuations (examples/study/*continued*, window300_*) start from a state
+  // a sweep wrote, at an absolute path: where that file is not on this machine they are not
+  // cases to validate here.
+  const std::regex absent_start(R"re(\npositions\s*=\s*"(/[^"]+)")re");
+  std::size_t validated = 0;
   for (const fs::path& f : files) {
     SCOPED_TRACE(f.string());
+    std::ifstream in(f);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (std::smatch m; std::regex_search(text, m, absent_start) && !fs::exists(m[1].str())) {
+      std::cout << "not validated: " << f.filename().string() << " continues from " << m[1]
+                << ", which this machine does not hold\n";
+      continue;
+    }
+    ++validated;
     try {
       const v1::Case c = load_case_file(f);
       const Scene s = scene_from_case(c);
@@ -35,6 +50,7 @@ TEST(Examples, EveryExampleParsesAndValidates) {
       ADD_FAILURE() << e.what();
     }
   }
+  EXPECT_GE(validated, 26u) << "quick, positions_example and the 24 study cases";
 }
 
 TEST(Examples, StudyCasesAreTheStudysSweep) {

@@ -34,6 +34,9 @@ TEST(Scene, DefaultsArePhysicsMdStudyValues) {
   EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nsort_interval = 0\n").sort_interval, 0u);
   EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nsort_interval = 250\n").sort_interval,
             250u);
+  EXPECT_TRUE(s.energy_audit);
+  EXPECT_FALSE(scene_of(std::string(kMinimalToml) + "[run]\nenergy_audit = false\n").energy_audit);
+  EXPECT_TRUE(scene_of(std::string(kMinimalToml) + "[run]\nenergy_audit = true\n").energy_audit);
   EXPECT_EQ(s.initial_packing_fraction, 0.3);
   EXPECT_EQ(s.polydispersity, 0);
   EXPECT_TRUE(s.initial_grains.empty());

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -415,6 +416,41 @@ TEST(Checkpoint, UnequalGrainsResumeBitwiseIdentical) {
   expect_bitwise_equal(resumed->checkpoint(), expected);
 }
 
+// Without the energy audit the loads a checkpoint holds are the force and torque only (the
+// dissipative and tangential sums are zeros): such a checkpoint resumes bit for bit, with two
+// threads (the spills' narrower rows) and unequal grains, and not into an audited scene.
+TEST(Checkpoint, WithoutTheEnergyAuditResumesBitwiseIdentical) {
+  Scene scene = flowing_scene();
+  scene.energy_audit = false;
+  scene.threads = 2;
+  scene.polydispersity = 0.1;
+  scene.duration = 3;  // landed and piling up
+  const SimulationState expected = final_state_of(scene);
+  EXPECT_GT(expected.contacts, 30u);
+  const fs::path file = temp_path("no_audit.h5");
+  const auto resumed = resumed_to_the_end(
+      scene, 23456, file, [](const Simulation&, const SimulationState& saved) {
+        double torque = 0;
+        for (std::size_t i = 0; i < saved.tx.size(); ++i) {
+          torque += std::abs(saved.tx[i]) + std::abs(saved.ty[i]) + std::abs(saved.tz[i]);
+          EXPECT_EQ(saved.tangential_x[i], 0.0);
+          EXPECT_EQ(saved.dissipative_normal_z[i], 0.0);
+        }
+        EXPECT_GT(torque, 0.0);  // the torques are kept
+      });
+  expect_bitwise_equal(resumed->checkpoint(), expected);
+  Scene audited = scene;
+  audited.energy_audit = true;
+  try {
+    Simulation wrong(audited, io::read_checkpoint_file(file));
+    ADD_FAILURE() << "resumed a checkpoint without the audit into an audited scene";
+  } catch (const SimulationError& e) {
+    EXPECT_NE(std::string(e.what()).find("written with the energy audit off, and this scene has it on"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 // A file of an engine that never reordered grains has no grains/id: its order is the start
 // state's, and it resumes as such.
 TEST(Checkpoint, AFileWithoutGrainIdsResumesInStartOrder) {
@@ -466,6 +502,10 @@ TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
   s = flowing_scene();
   s.sort_interval = 500;
   refused(s, "sort interval");
+  s = flowing_scene();
+  s.energy_audit = false;
+  refused(s, "run.energy_audit: the checkpoint is of this case but was written with the energy "
+             "audit on, and this scene has it off");
   // Duration and sampling may change: a run can be resumed to go further.
   s = flowing_scene();
   s.duration = 5;

@@ -1,7 +1,7 @@
 // The kick/drift pass's transposition of the grains' loads (engine/src/transpose.hpp): every
 // value lands where the definition to[c][q] = from[q * width + c] puts it, for every block size
-// 0..64 (the vector form's eight-grain steps and the scalar remainder), and nothing else in the
-// output is written.
+// 0..64 (the vector form's eight-grain steps and the scalar remainder) and both widths, and
+// nothing else in the output is written.
 #include <gtest/gtest.h>
 
 #include <cstddef>
@@ -12,8 +12,9 @@
 namespace dem {
 namespace {
 
-TEST(TransposeRows, EveryValueWhereTheDefinitionPutsIt) {
-  constexpr int kWidth = 12;
+// Both widths the engine uses: twelve values per grain with the energy audit, six without.
+template <int kWidth>
+void expect_every_value_where_the_definition_puts_it() {
   constexpr std::size_t kCapacity = 64;
   std::vector<double> from(kCapacity * kWidth + 3);
   // Distinct values, unaligned start (the loads' rows of a block begin anywhere).
@@ -27,9 +28,15 @@ TEST(TransposeRows, EveryValueWhereTheDefinitionPutsIt) {
     for (int c = 0; c < kWidth; ++c)
       for (std::size_t q = 0; q < kCapacity; ++q) {
         const double expected = q < size ? rows[q * kWidth + c] : -1.0;
-        ASSERT_EQ(to[c][q], expected) << "size " << size << ", value " << c << ", grain " << q;
+        ASSERT_EQ(to[c][q], expected) << "width " << kWidth << ", size " << size << ", value "
+                                      << c << ", grain " << q;
       }
   }
+}
+
+TEST(TransposeRows, EveryValueWhereTheDefinitionPutsIt) {
+  expect_every_value_where_the_definition_puts_it<12>();
+  expect_every_value_where_the_definition_puts_it<6>();
 }
 
 }  // namespace

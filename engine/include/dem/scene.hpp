@@ -64,6 +64,14 @@ struct Scene {
   // observables::FlowObserver reads it.
   observables::ObservablesConfig observables;
 
+  // The energy audit (EnergyAudit): the losses measured every step as the works of the
+  // dissipative normal and the tangential forces in the kicks, which costs the force loop and
+  // the kicks six more sums per grain (scene a of docs/performance.md: 0.88 of the throughput
+  // without). Off, the trajectory is the same bit for bit; the samples' kinetic and elastic
+  // energies and gravity work are still measured, the losses and the residual are NaN, and
+  // the energy-balance check below is off.
+  bool energy_audit = true;
+
   // Blow-up detection: an overlap deeper than this fraction of the pair's mean diameter stops
   // the run (the linear law means nothing there, and centres can pass through each other).
   double max_overlap_fraction = 0.3;
@@ -71,7 +79,8 @@ struct Scene {
   // work, dissipation, kinetic and elastic energy; at least 1e-3 mgD a grain) stops the run at
   // a sample: a time step too large for the packing (a bed is stiffer than a pair) gives
   // finite but wrong results long before anything overflows. A sound run stays near 1e-4;
-  // a bed at 0.5 of a pair's stability limit near 0.07. 0 turns the check off.
+  // a bed at 0.5 of a pair's stability limit near 0.07. 0 turns the check off (as does
+  // energy_audit = false).
   double max_energy_residual_fraction = 0.25;
 
   // Gravity vector in the channel frame: g (sin theta, 0, -cos theta).

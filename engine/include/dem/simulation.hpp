@@ -116,7 +116,7 @@ class Simulation {
   // after_forces(t) runs on each thread t once every force of the evaluation is final (all
   // threads' spills and walls added), inside the same parallel region: step() kicks there.
   template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction,
-            typename AfterForces>
+            bool kAudit, typename AfterForces>
   void compute_forces_impl(bool advance, AfterForces&& after_forces);
   void carry_contact_history();
   void carry_springs(std::span<const std::uint32_t> old_offsets,

@@ -245,6 +245,7 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   check("run.neighbor_skin", "neighbor_skin", s.neighbor_skin, Bound{0, false}, Bound{1, true},
         "D");
   s.sort_interval = run.has_sort_interval() ? run.sort_interval() : 1000;
+  s.energy_audit = run.has_energy_audit() ? run.energy_audit() : true;
 
   // Run control and observables (engine/include/dem/observables/config.hpp).
   observables::ObservablesConfig& obs = s.observables;
