@@ -87,6 +87,9 @@ std::uint64_t scene_hash(const Scene& scene, bool with_sort_interval) {
   // Only when off: the hash of an audited scene is the one engines before the option wrote.
   // The loads a checkpoint holds differ with it (Simulation::checkpoint).
   if (!scene.energy_audit) h.add(std::uint32_t{0xa0d17});
+  // Likewise the smallest skin, only when the skin adapts.
+  if (scene.neighbor_skin_min > 0 && scene.neighbor_skin_min < scene.neighbor_skin)
+    h.add(scene.neighbor_skin_min);
   return h.value();
 }
 
@@ -133,7 +136,7 @@ std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& sce
   why << "the checkpoint is of another case (scene fingerprint " << std::hex << saved.hash
       << ", this scene's " << now.hash << std::dec
       << ": geometry, gravity, walls, grains, start state, materials, dt, seed, skin, sort "
-         "interval, overlap limit or energy audit differ)";
+         "interval, overlap limit, energy audit or smallest skin differ)";
   return why.str();
 }
 

@@ -85,7 +85,10 @@ class NeighborList {
   std::uint64_t builds() const { return builds_; }
   // What the last build visited (its cell scan; the sort and the rows are O(N + pairs)).
   NeighborBuildWork last_build_work() const { return work_; }
+  // The skin of the list built last; set_skin takes effect at the next build (the simulation
+  // adapts it, Scene::neighbor_skin_min: the list's pairs change, no contact does).
   double skin() const { return skin_; }
+  void set_skin(double skin) { skin_ = skin; }
   std::size_t bytes() const;  // held, scratch included
   // Frees the previous list once the contact history has been carried over from it.
   void release_previous() {

@@ -128,6 +128,9 @@ struct Simulation::Impl {
   // (end of this file), or a resumed run is no longer bitwise identical.
   std::size_t contacts = 0;
 
+  // The step the neighbour list was last built at (its age sets the next skin).
+  std::uint64_t built_at_step = 0;
+
   // Stability limits of dt for the lightest grains' contacts (stability_limit), sqrt(D/g).
   double dt_limit_grain = HUGE_VAL, dt_limit_wall = HUGE_VAL;
 
@@ -258,6 +261,8 @@ std::uint64_t Simulation::steps_per_sample() const {
 std::uint64_t Simulation::total_steps() const {
   return static_cast<std::uint64_t>(std::llround(scene_.duration / scene_.dt));
 }
+
+double Simulation::neighbor_skin() const { return impl_->neighbors.skin(); }
 
 std::uint64_t Simulation::neighbor_rebuilds() const { return impl_->neighbors.builds(); }
 NeighborBuildWork Simulation::neighbor_build_work() const { return impl_->neighbors.last_build_work(); }
@@ -1047,7 +1052,29 @@ void Simulation::step(std::uint64_t count) {
   if (count == 0) return;
   // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
   Partial moved = pass.template operator()<1, true>();
-  const double rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
+  double rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
+  // The next list's skin (Scene::neighbor_skin_min), from how far grains have moved
+  // (`displacement`, the bound the rebuild test takes, D) over the list's life.
+  auto next_skin = [&](double displacement) {
+    const double largest = scene_.neighbor_skin, smallest = scene_.neighbor_skin_min;
+    const std::uint64_t age = step_ - m.built_at_step;
+    if (!(smallest > 0 && smallest < largest) || age == 0) return largest;
+    constexpr std::uint64_t kHorizonWithoutSort = 1000;  // steps
+    constexpr double kMargin = 1.5;
+    const std::uint64_t horizon = scene_.sort_interval > 0
+                                      ? scene_.sort_interval - step_ % scene_.sort_interval
+                                      : kHorizonWithoutSort;
+    const double rate = displacement / static_cast<double>(age);  // D per step
+    // Half the skin is what a grain may move before the list must be rebuilt.
+    const double needed = 2 * kMargin * rate * static_cast<double>(horizon);
+    return std::clamp(needed, smallest, largest);
+  };
+  auto build_list = [&](double displacement) {
+    m.neighbors.set_skin(next_skin(displacement));
+    m.neighbors.build(g);
+    m.built_at_step = step_;
+    rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
+  };
   for (std::uint64_t s = 0; s < count; ++s) {
     m.gravity_work += dt * gravity.dot(Vec3(moved.momentum_x, moved.momentum_y, moved.momentum_z));
     ++step_;
@@ -1065,13 +1092,14 @@ void Simulation::step(std::uint64_t count) {
     const double spread = n == 0 ? 0.0 : 0.5 * (moved.dx_max - moved.dx_min);
     // Reordering falls on fixed steps, never on when the list happens to be rebuilt, so the
     // trajectory stays a function of the scene alone.
+    const double displacement = std::sqrt(spread * spread + moved.dyz2_max);
     if (scene_.sort_interval > 0 && step_ % scene_.sort_interval == 0) {
       const PairSprings springs = reorder_grains();
-      m.neighbors.build(g);
+      build_list(displacement);
       carry_springs(springs.offsets, springs.partners, springs.x, springs.y, springs.z);
       m.neighbors.release_previous();
     } else if (spread * spread + moved.dyz2_max > rebuild_distance2 || m.neighbors.builds() == 0) {
-      m.neighbors.build(g);
+      build_list(displacement);
       carry_contact_history();
       m.neighbors.release_previous();
     }
@@ -1402,6 +1430,8 @@ SimulationState Simulation::checkpoint() const {
   s.y_at_build.assign(yb.begin(), yb.end());
   s.z_at_build.assign(zb.begin(), zb.end());
   s.neighbor_builds = m.neighbors.builds();
+  s.neighbor_skin = m.neighbors.skin();
+  s.neighbor_built_at = m.built_at_step;
   const auto offsets = m.neighbors.offsets();
   const auto partners = m.neighbors.partners();
   s.neighbor_pairs = partners.size();
@@ -1460,7 +1490,15 @@ void Simulation::restore(const SimulationState& s) {
   // The list of the run that saved the state, rebuilt from the positions it was built from.
   GrainArrays at_build = g;
   at_build.x = s.x_at_build, at_build.y = s.y_at_build, at_build.z = s.z_at_build;
+  if (s.neighbor_skin != 0) {
+    if (!(s.neighbor_skin > 0 && s.neighbor_skin <= scene_.neighbor_skin))
+      throw SimulationError("checkpoint: neighbour skin " + std::to_string(s.neighbor_skin) +
+                            " D, outside (0, run.neighbor_skin = " +
+                            std::to_string(scene_.neighbor_skin) + "]");
+    m.neighbors.set_skin(s.neighbor_skin);
+  }
   m.neighbors.restore(at_build, s.neighbor_builds);
+  m.built_at_step = std::min(s.neighbor_built_at, s.step);
   // The force loop's thread partition is keyed on the build count and was made for the list
   // the constructor built: redo it for this one (builds() >= 1 here, never 0).
   m.partitioned_build = 0;

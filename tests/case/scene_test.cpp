@@ -35,6 +35,9 @@ TEST(Scene, DefaultsArePhysicsMdStudyValues) {
   EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nsort_interval = 250\n").sort_interval,
             250u);
   EXPECT_TRUE(s.energy_audit);
+  EXPECT_EQ(s.neighbor_skin_min, 0);
+  EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin_min = 0.05\n").neighbor_skin_min,
+            0.05);
   EXPECT_FALSE(scene_of(std::string(kMinimalToml) + "[run]\nenergy_audit = false\n").energy_audit);
   EXPECT_TRUE(scene_of(std::string(kMinimalToml) + "[run]\nenergy_audit = true\n").energy_audit);
   EXPECT_EQ(s.initial_packing_fraction, 0.3);
@@ -86,6 +89,11 @@ TEST(Scene, OutOfRangeNamesFieldAndRange) {
       "initial.packing_fraction", {"0 < packing_fraction <= 0.35"});
   expect_case_error([] { scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin = 1.5\n"); },
                     "run.neighbor_skin", {"0 < neighbor_skin <= 1"});
+  expect_case_error(
+      [] { scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin = 0.2\nneighbor_skin_min = 0.3\n"); },
+      "run.neighbor_skin_min", {"0 < neighbor_skin_min <= 0.2", "run.neighbor_skin = 0.2"});
+  expect_case_error([] { scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin_min = -0.1\n"); },
+                    "run.neighbor_skin_min", {"0 < neighbor_skin_min"});
   expect_case_error(
       [] { scene_of(std::string(kMinimalToml) + "[observables.regime]\nsupported_base_ratio = 1.5\n"); },
       "observables.regime.supported_base_ratio", {"0 < supported_base_ratio <= 1"});

@@ -451,6 +451,48 @@ TEST(Checkpoint, WithoutTheEnergyAuditResumesBitwiseIdentical) {
   }
 }
 
+// With an adaptive skin the list in use has a skin of its own and an age the next skin follows
+// from: the checkpoint keeps both (with two threads the force rows' split follows the list's
+// pairs, so a list rebuilt with another skin would change the sums). A file without them
+// (engines before the skin adapted) resumes with the scene's skin.
+TEST(Checkpoint, AdaptiveSkinResumesBitwiseIdentical) {
+  // The dropped layer once it has landed and slowed (a random packing: pairs at every
+  // distance, so the skin decides how many are listed).
+  Scene scene = flowing_scene();
+  scene.neighbor_skin_min = 0.02;
+  scene.sort_interval = 700;
+  scene.threads = 2;
+  // Resumed where the list in use has a skin below the largest, built some steps before.
+  std::uint64_t at = 0;
+  {
+    Simulation probe(scene);
+    const std::uint64_t end = scene_steps(scene);
+    while (at + 5000 < end && !(probe.neighbor_skin() < 0.5 * scene.neighbor_skin))
+      probe.step(250), at += 250;
+    std::cout << "resumed at step " << at << ", skin " << probe.neighbor_skin() << "\n";
+  }
+  ASSERT_LT(at + 5000, scene_steps(scene)) << "the skin never adapted";
+  scene.duration = static_cast<double>(at + 5000) * scene.dt;
+  const SimulationState expected = final_state_of(scene);
+  const auto resumed = resumed_to_the_end(
+      scene, at, temp_path("adaptive_skin.h5"),
+      [&](const Simulation& sim, const SimulationState& saved) {
+        EXPECT_EQ(saved.neighbor_skin, sim.neighbor_skin());
+        EXPECT_LT(saved.neighbor_skin, scene.neighbor_skin);
+        EXPECT_LE(saved.neighbor_built_at, at);
+      });
+  expect_bitwise_equal(resumed->checkpoint(), expected);
+  EXPECT_EQ(resumed->checkpoint().neighbor_skin, expected.neighbor_skin);
+
+  Scene fixed = flowing_scene();
+  Simulation sim(fixed);
+  sim.step(100);
+  SimulationState old = sim.checkpoint();
+  old.neighbor_skin = 0;  // as read from a file without the attribute
+  Simulation from_old(fixed, old);
+  EXPECT_EQ(from_old.neighbor_skin(), fixed.neighbor_skin);
+}
+
 // A file of an engine that never reordered grains has no grains/id: its order is the start
 // state's, and it resumes as such.
 TEST(Checkpoint, AFileWithoutGrainIdsResumesInStartOrder) {

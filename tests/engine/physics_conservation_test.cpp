@@ -272,6 +272,53 @@ TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
   EXPECT_EQ(a.energy().dissipated_sliding, b.energy().dissipated_sliding);
 }
 
+// The adaptive skin (Scene::neighbor_skin_min) changes only which open pairs are listed: with
+// one thread the run is the fixed skin's bit for bit, while a bed that moves little lists its
+// pairs with a smaller skin (fewer pairs to test).
+TEST(AdaptiveSkin, OneThreadIsBitwiseTheFixedSkinsRun) {
+  Scene fixed = flowing_bed_scene(), adaptive = flowing_bed_scene();
+  adaptive.neighbor_skin_min = 0.02;
+  fixed.sort_interval = adaptive.sort_interval = 500;
+  Simulation a(fixed), b(adaptive);
+  double smallest = adaptive.neighbor_skin, largest = 0, fewest_pairs = 1;
+  for (int chunk = 0; chunk < 40; ++chunk) {
+    a.step(100);
+    b.step(100);
+    smallest = std::min(smallest, b.neighbor_skin());
+    largest = std::max(largest, b.neighbor_skin());
+    EXPECT_EQ(a.neighbor_skin(), fixed.neighbor_skin);
+    fewest_pairs = std::min(fewest_pairs, static_cast<double>(b.checkpoint().neighbor_pairs) /
+                                              static_cast<double>(a.checkpoint().neighbor_pairs));
+  }
+  test::report("adaptive_over_fixed_pairs_fewest", fewest_pairs);
+  EXPECT_LT(fewest_pairs, 0.98) << "the lists never differed: the comparison would be trivial";
+  test::report("adaptive_skin_smallest", smallest);
+  test::report("adaptive_skin_largest", largest);
+  test::report("rebuilds_fixed", static_cast<double>(a.neighbor_rebuilds()));
+  test::report("rebuilds_adaptive", static_cast<double>(b.neighbor_rebuilds()));
+  EXPECT_GE(smallest, adaptive.neighbor_skin_min);
+  EXPECT_LE(largest, adaptive.neighbor_skin);
+  EXPECT_LT(smallest, 0.5 * adaptive.neighbor_skin) << "the skin never adapted";
+  EXPECT_GT(a.contact_count(), 50u);
+  EXPECT_TRUE(bitwise_equal(a.grain_states(), b.grain_states()));
+  EXPECT_EQ(a.energy().dissipated_sliding, b.energy().dissipated_sliding);
+}
+
+// Grains that move fast relative to each other keep the largest skin: each list of the elastic
+// gas (speeds up to sqrt(3) sqrt(gD), 1.7e-4 D per step at dt = 1e-4) is used up, half its
+// skin moved, in fewer than the 1.5 x 1000 steps a list is to last without reordering.
+TEST(AdaptiveSkin, FastGrainsKeepTheLargestSkin) {
+  Scene s = elastic_gas(1e-4);
+  s.neighbor_skin_min = 0.02;
+  s.sort_interval = 0;
+  Simulation sim(s);
+  for (int chunk = 0; chunk < 20; ++chunk) {
+    sim.step(250);
+    ASSERT_EQ(sim.neighbor_skin(), s.neighbor_skin) << "after " << (chunk + 1) * 250 << " steps";
+  }
+  EXPECT_GT(sim.neighbor_rebuilds(), 3u);
+}
+
 TEST(NeighbourList, BlockTranslationAlongThePeriodNeedsNoRebuild) {
   // Grains moving together along x keep every separation and every distance to the walls
   // (normals y and z): the list built at the start stays exact however far they go. A test on

@@ -81,6 +81,10 @@ struct SimulationState {
   std::vector<double> x_at_build, y_at_build, z_at_build;
   std::uint64_t neighbor_builds = 0;
   std::uint64_t neighbor_pairs = 0;
+  // The list's skin (D; 0: the scene's neighbor_skin, as files from before the skin adapted
+  // hold) and the step it was built at (Scene::neighbor_skin_min).
+  double neighbor_skin = 0;
+  std::uint64_t neighbor_built_at = 0;
 
   // The start state's index of the grain at each place (Scene::sort_interval); empty means
   // the identity (files of engines that never reordered).

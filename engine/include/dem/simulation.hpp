@@ -96,6 +96,8 @@ class Simulation {
   EnergyAudit energy() const;
   // Number of neighbour-list rebuilds so far, and current contacts (pairs in contact).
   std::uint64_t neighbor_rebuilds() const;
+  // The skin of the current neighbour list, D (Scene::neighbor_skin_min: it may adapt).
+  double neighbor_skin() const;
   std::size_t contact_count() const;
   // The work of the last neighbour-list build (for a given thread count, a function of the
   // positions it was built from).

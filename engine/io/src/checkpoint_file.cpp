@@ -187,6 +187,8 @@ void write_hdf5(const fs::path& path, const SimulationState& s) {
   write_attribute(file, "inclination", H5::PredType::NATIVE_DOUBLE, s.scene.inclination);
   write_attribute(file, "neighbor_builds", H5::PredType::NATIVE_UINT64, s.neighbor_builds);
   write_attribute(file, "neighbor_pairs", H5::PredType::NATIVE_UINT64, s.neighbor_pairs);
+  write_attribute(file, "neighbor_skin", H5::PredType::NATIVE_DOUBLE, s.neighbor_skin);
+  write_attribute(file, "neighbor_built_at", H5::PredType::NATIVE_UINT64, s.neighbor_built_at);
   write_attribute(file, "contacts", H5::PredType::NATIVE_UINT64, s.contacts);
   for (const DoubleScalar& f : kDoubleScalars)
     write_attribute(file, f.name, H5::PredType::NATIVE_DOUBLE, s.*f.member);
@@ -275,6 +277,14 @@ SimulationState read_checkpoint_file(const fs::path& path) {
         r.attribute<std::uint64_t>(file, "neighbor_builds", H5::PredType::NATIVE_UINT64);
     s.neighbor_pairs =
         r.attribute<std::uint64_t>(file, "neighbor_pairs", H5::PredType::NATIVE_UINT64);
+    // Absent in files of engines whose skin did not adapt: the scene's, built at the step.
+    s.neighbor_skin = file.attrExists("neighbor_skin")
+                          ? r.attribute<double>(file, "neighbor_skin", H5::PredType::NATIVE_DOUBLE)
+                          : 0.0;
+    s.neighbor_built_at =
+        file.attrExists("neighbor_built_at")
+            ? r.attribute<std::uint64_t>(file, "neighbor_built_at", H5::PredType::NATIVE_UINT64)
+            : s.step;
     s.contacts = r.attribute<std::uint64_t>(file, "contacts", H5::PredType::NATIVE_UINT64);
     for (const DoubleScalar& f : kDoubleScalars)
       s.*f.member = r.attribute<double>(file, f.name, H5::PredType::NATIVE_DOUBLE);
