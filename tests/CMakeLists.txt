@@ -9,5 +9,6 @@ add_subdirectory(server)
 add_subdirectory(slurm)
 add_subdirectory(stress)
 add_subdirectory(accuracy)
+add_subdirectory(bench)
 # The container image (label `container`): skipped unless DEM_CONTAINER_TEST=1, see README.
 add_subdirectory(container)
