@@ -2,7 +2,8 @@
 // into one array per value over a block of grains, for the kick/drift pass's vector loop, which
 // GCC 12 does not vectorise over a group of strided loads. On AVX-512 builds eight grains at a
 // time in registers (twelve loads, twelve two-source permutes and 24 128-bit shuffles for
-// twelve values); elsewhere, and for the grains past the last eight, a scalar copy. Either way
+// twelve values; six loads, twelve permutes and six shuffles for six, the loads without the
+// energy audit); elsewhere, and for the grains past the last eight, a scalar copy. Either way
 // the values are copied, not computed: the output is the same bit for bit
 // (tests/engine/unit_transpose_test.cpp).
 #pragma once
@@ -55,6 +56,47 @@ void transpose_rows(const double* from, std::size_t size, double (&to)[kWidth][k
         _mm512_storeu_pd(&to[4 * k + 1][q], _mm512_shuffle_f64x2(u0, u2, 0b11011101));
         _mm512_storeu_pd(&to[4 * k + 2][q], _mm512_shuffle_f64x2(u1, u3, 0b10001000));
         _mm512_storeu_pd(&to[4 * k + 3][q], _mm512_shuffle_f64x2(u1, u3, 0b11011101));
+      }
+    }
+  } else if constexpr (kWidth == 6) {
+    // Three rows of eight hold four grains (24 values; grain k's value c at 6k + c). For each
+    // pair of values (2m, 2m + 1) one register gathers the four grains' (value 2m of grains
+    // 0-3, then value 2m + 1): a two-source permute from the first two rows, then the lanes
+    // from the third put in with a masked one. The two four-grain halves' registers then give
+    // each value's eight lanes by 256-bit halves.
+    struct Plan {
+      long long from01[3][8], from2[3][8];
+      unsigned char third[3];
+    };
+    static constexpr Plan plan = [] {
+      Plan p{};
+      for (int m = 0; m < 3; ++m) {
+        p.third[m] = 0;
+        for (int lane = 0; lane < 8; ++lane) {
+          const int at = 6 * (lane % 4) + 2 * m + lane / 4;
+          p.from01[m][lane] = at < 16 ? at : 0;
+          p.from2[m][lane] = at >= 16 ? at - 16 : 0;
+          if (at >= 16) p.third[m] |= static_cast<unsigned char>(1u << lane);
+        }
+      }
+      return p;
+    }();
+    for (; q + 8 <= size; q += 8) {
+      const double* const rows = from + q * kWidth;
+      __m512d pairs[2][3];  // [four-grain half][values 2m, 2m + 1]
+      for (int half = 0; half < 2; ++half) {
+        const __m512d r0 = _mm512_loadu_pd(rows + 24 * half);
+        const __m512d r1 = _mm512_loadu_pd(rows + 24 * half + 8);
+        const __m512d r2 = _mm512_loadu_pd(rows + 24 * half + 16);
+        for (int m = 0; m < 3; ++m) {
+          const __m512d first = _mm512_permutex2var_pd(r0, _mm512_loadu_si512(plan.from01[m]), r1);
+          pairs[half][m] = _mm512_mask_permutexvar_pd(first, plan.third[m],
+                                                      _mm512_loadu_si512(plan.from2[m]), r2);
+        }
+      }
+      for (int m = 0; m < 3; ++m) {
+        _mm512_storeu_pd(&to[2 * m][q], _mm512_shuffle_f64x2(pairs[0][m], pairs[1][m], 0b01000100));
+        _mm512_storeu_pd(&to[2 * m + 1][q], _mm512_shuffle_f64x2(pairs[0][m], pairs[1][m], 0b11101110));
       }
     }
   }
