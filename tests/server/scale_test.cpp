@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -37,6 +38,11 @@ TEST(Scale, HundredWatchersOfOneJobEachGetEveryEventAndOneThatLeavesChangesNothi
       auto own = dem::v1::DemService::NewStub(grpc::CreateCustomChannel(
           demd.address(), grpc::InsecureChannelCredentials(), args));
       grpc::ClientContext context;
+      // A hundred connections opened at once on a loaded two-core machine: one of them may not
+      // be up when its call starts (UNAVAILABLE before any event, seen once in CI). Waiting
+      // for the channel leaves what is tested, the events each watcher gets, as it was.
+      context.set_wait_for_ready(true);
+      context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
       dem::v1::WatchJobRequest request;
       request.set_name(job.name());
       auto reader = own->WatchJob(&context, request);
