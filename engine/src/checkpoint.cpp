@@ -88,8 +88,7 @@ std::uint64_t scene_hash(const Scene& scene, bool with_sort_interval) {
   // The loads a checkpoint holds differ with it (Simulation::checkpoint).
   if (!scene.energy_audit) h.add(std::uint32_t{0xa0d17});
   // Likewise the smallest skin, only when the skin adapts.
-  if (scene.neighbor_skin_min > 0 && scene.neighbor_skin_min < scene.neighbor_skin)
-    h.add(scene.neighbor_skin_min);
+  if (scene.skin_adapts()) h.add(scene.neighbor_skin_min);
   return h.value();
 }
 

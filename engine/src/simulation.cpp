@@ -1053,24 +1053,24 @@ void Simulation::step(std::uint64_t count) {
   // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
   Partial moved = pass.template operator()<1, true>();
   double rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
-  // The next list's skin (Scene::neighbor_skin_min), from how far grains have moved
-  // (`displacement`, the bound the rebuild test takes, D) over the list's life.
-  auto next_skin = [&](double displacement) {
+  // The next list's skin (Scene::neighbor_skin_min), from how far grains have moved over the
+  // list's life (`moved2`, the squared bound the rebuild test takes, D^2).
+  auto next_skin = [&](double moved2) {
     const double largest = scene_.neighbor_skin, smallest = scene_.neighbor_skin_min;
     const std::uint64_t age = step_ - m.built_at_step;
-    if (!(smallest > 0 && smallest < largest) || age == 0) return largest;
+    if (!scene_.skin_adapts() || age == 0) return largest;
     constexpr std::uint64_t kHorizonWithoutSort = 1000;  // steps
     constexpr double kMargin = 1.5;
     const std::uint64_t horizon = scene_.sort_interval > 0
                                       ? scene_.sort_interval - step_ % scene_.sort_interval
                                       : kHorizonWithoutSort;
-    const double rate = displacement / static_cast<double>(age);  // D per step
+    const double rate = std::sqrt(moved2) / static_cast<double>(age);  // D per step
     // Half the skin is what a grain may move before the list must be rebuilt.
     const double needed = 2 * kMargin * rate * static_cast<double>(horizon);
     return std::clamp(needed, smallest, largest);
   };
-  auto build_list = [&](double displacement) {
-    m.neighbors.set_skin(next_skin(displacement));
+  auto build_list = [&](double moved2) {
+    m.neighbors.set_skin(next_skin(moved2));
     m.neighbors.build(g);
     m.built_at_step = step_;
     rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
@@ -1092,14 +1092,14 @@ void Simulation::step(std::uint64_t count) {
     const double spread = n == 0 ? 0.0 : 0.5 * (moved.dx_max - moved.dx_min);
     // Reordering falls on fixed steps, never on when the list happens to be rebuilt, so the
     // trajectory stays a function of the scene alone.
-    const double displacement = std::sqrt(spread * spread + moved.dyz2_max);
+    const double moved2 = spread * spread + moved.dyz2_max;
     if (scene_.sort_interval > 0 && step_ % scene_.sort_interval == 0) {
       const PairSprings springs = reorder_grains();
-      build_list(displacement);
+      build_list(moved2);
       carry_springs(springs.offsets, springs.partners, springs.x, springs.y, springs.z);
       m.neighbors.release_previous();
-    } else if (spread * spread + moved.dyz2_max > rebuild_distance2 || m.neighbors.builds() == 0) {
-      build_list(displacement);
+    } else if (moved2 > rebuild_distance2 || m.neighbors.builds() == 0) {
+      build_list(moved2);
       carry_contact_history();
       m.neighbors.release_previous();
     }

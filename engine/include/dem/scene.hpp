@@ -59,6 +59,7 @@ struct Scene {
   // force rows' split between threads follows the list's pairs, and sums change at rounding
   // level (reproducible for a given thread count and skins).
   double neighbor_skin_min = 0;
+  bool skin_adapts() const { return neighbor_skin_min > 0 && neighbor_skin_min < neighbor_skin; }
   // Steps between reorderings of the grains in memory by cell (0: never; then the start
   // state's order is kept). Grains mix as they flow, and in no spatial order the force loop
   // reads its partners from all over memory and the threads' grain ranges overlap everywhere:
@@ -75,8 +76,8 @@ struct Scene {
 
   // The energy audit (EnergyAudit): the losses measured every step as the works of the
   // dissipative normal and the tangential forces in the kicks, which costs the force loop and
-  // the kicks six more sums per grain (scene a of docs/performance.md: 0.88 of the throughput
-  // without). Off, the trajectory is the same bit for bit; the samples' kinetic and elastic
+  // the kicks six more sums per grain (scene a of docs/performance.md: about 0.9 of the
+  // throughput without). Off, the trajectory is the same bit for bit; the samples' kinetic and elastic
   // energies and gravity work are still measured, the losses and the residual are NaN, and
   // the energy-balance check below is off.
   bool energy_audit = true;
