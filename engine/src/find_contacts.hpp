@@ -47,22 +47,37 @@ struct PairSpringsView {
   double* z;
 };
 
+// The contacts' separations as the test found them, in the order of their indices: r_ij =
+// x_i - x_j to the nearest image (D) and |r_ij|^2. The force loop takes the normal and the
+// overlap from these instead of loading both centres again.
+struct PairSeparations {
+  double* x;
+  double* y;
+  double* z;
+  double* squared;
+};
+
 // Pairs [k0, k0 + size) of the list, size at most 64: writes the indices of those in contact
-// (|r_ij| < R_i + R_j, r_ij to the nearest image) to pair, in order, and returns their count;
-// pair must have room for size + 8 (the vector form stores eight lanes at a time). kHistory:
-// held[k] becomes whether pair k touches, and the spring of a pair held but no longer touching
-// is zeroed (an open contact loses its history).
+// (|r_ij| < R_i + R_j, r_ij to the nearest image) to pair, in order, and their separations to
+// separation, and returns their count; pair and each of separation's arrays must have room for
+// size + 8 (the vector form stores eight lanes at a time). kHistory: held[k] becomes whether
+// pair k touches, and the spring of a pair held but no longer touching is zeroed (an open
+// contact loses its history).
 template <bool kHistory>
 std::uint32_t find_contacts_scalar(const PairTestInput& in, std::uint32_t k0, std::uint32_t size,
-                                   std::uint32_t* pair, const PairSpringsView& springs) {
+                                   std::uint32_t* pair, const PairSpringsView& springs,
+                                   const PairSeparations& separation) {
   alignas(64) std::uint8_t touch[64], opened[64];
+  alignas(64) double sx[64], sy[64], sz[64], s2[64];
 #pragma omp simd
   for (std::uint32_t p = 0; p < size; ++p) {
     const std::uint32_t k = k0 + p, i = in.pair_row[k], j = in.partner[k];
     const double rx = nearest_image(in.x[i] - in.x[j], in.period);
     const double ry = in.y[i] - in.y[j], rz = in.z[i] - in.z[j];
     const double reach = in.monodisperse ? in.uniform_reach : in.radius[i] + in.radius[j];
-    const bool in_contact = rx * rx + ry * ry + rz * rz < reach * reach;
+    const double r2 = rx * rx + ry * ry + rz * rz;
+    const bool in_contact = r2 < reach * reach;
+    sx[p] = rx, sy[p] = ry, sz[p] = rz, s2[p] = r2;
     touch[p] = in_contact;
     if constexpr (kHistory) {
       opened[p] = springs.held[k] & !in_contact;
@@ -72,6 +87,8 @@ std::uint32_t find_contacts_scalar(const PairTestInput& in, std::uint32_t k0, st
   std::uint32_t count = 0;
   for (std::uint32_t p = 0; p < size; ++p) {
     pair[count] = k0 + p;
+    separation.x[count] = sx[p], separation.y[count] = sy[p], separation.z[count] = sz[p];
+    separation.squared[count] = s2[p];
     count += touch[p];
     if constexpr (kHistory)
       if (opened[p]) springs.x[k0 + p] = springs.y[k0 + p] = springs.z[k0 + p] = 0.0;
@@ -82,10 +99,13 @@ std::uint32_t find_contacts_scalar(const PairTestInput& in, std::uint32_t k0, st
 #if DEM_AVX512_CONTACT_TEST
 // The same test, eight pairs at a time: gathers of the centres, nearest_image as two masked
 // selects, the squared distance summed in the scalar form's order, and the contacts' indices
-// compressed out of the lane mask. The gathers take signed 32-bit indices: grains below 2^31.
+// and separations compressed out of the lane mask (in registers, then stored whole: a
+// compressing store to memory is microcoded on Zen 4). The gathers take signed 32-bit indices:
+// grains below 2^31.
 template <bool kHistory>
 std::uint32_t find_contacts_avx512(const PairTestInput& in, std::uint32_t k0, std::uint32_t size,
-                                   std::uint32_t* pair, const PairSpringsView& springs) {
+                                   std::uint32_t* pair, const PairSpringsView& springs,
+                                   const PairSeparations& separation) {
   const __m512d half = _mm512_set1_pd(0.5 * in.period), minus_half = _mm512_set1_pd(-0.5 * in.period);
   const __m512d plus_period = _mm512_set1_pd(in.period), minus_period = _mm512_set1_pd(-in.period);
   const __m512d zero = _mm512_setzero_pd();
@@ -128,6 +148,10 @@ std::uint32_t find_contacts_avx512(const PairTestInput& in, std::uint32_t k0, st
     const __m256i index = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(k)), lane);
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(pair + count),
                         _mm256_maskz_compress_epi32(touch, index));
+    _mm512_storeu_pd(separation.x + count, _mm512_maskz_compress_pd(touch, rx));
+    _mm512_storeu_pd(separation.y + count, _mm512_maskz_compress_pd(touch, ry));
+    _mm512_storeu_pd(separation.z + count, _mm512_maskz_compress_pd(touch, rz));
+    _mm512_storeu_pd(separation.squared + count, _mm512_maskz_compress_pd(touch, r2));
     count += static_cast<std::uint32_t>(std::popcount(static_cast<unsigned>(touch)));
   }
   for (; opened; opened &= opened - 1) {
@@ -142,11 +166,12 @@ std::uint32_t find_contacts_avx512(const PairTestInput& in, std::uint32_t k0, st
 // 1.05x on scene a and 1.11x on the study's mixed flowing state, docs/performance.md).
 template <bool kHistory>
 std::uint32_t find_contacts(const PairTestInput& in, std::uint32_t k0, std::uint32_t size,
-                            std::uint32_t* pair, const PairSpringsView& springs) {
+                            std::uint32_t* pair, const PairSpringsView& springs,
+                            const PairSeparations& separation) {
 #if DEM_AVX512_CONTACT_TEST
-  return find_contacts_avx512<kHistory>(in, k0, size, pair, springs);
+  return find_contacts_avx512<kHistory>(in, k0, size, pair, springs, separation);
 #else
-  return find_contacts_scalar<kHistory>(in, k0, size, pair, springs);
+  return find_contacts_scalar<kHistory>(in, k0, size, pair, springs, separation);
 #endif
 }
 

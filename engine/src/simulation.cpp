@@ -525,21 +525,26 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     for (std::uint32_t k0 = offsets[first]; k0 < k_end; k0 += kBlock) {
       const std::uint32_t size = std::min(kBlock, k_end - k0);
       alignas(64) std::uint32_t pair[kBlock + 8];
-      const std::uint32_t count = find_contacts<kGrainHistory>(pair_test, k0, size, pair, springs);
+      alignas(64) double sep_x[kBlock + 8], sep_y[kBlock + 8], sep_z[kBlock + 8], sep_r2[kBlock + 8];
+      const std::uint32_t count = find_contacts<kGrainHistory>(pair_test, k0, size, pair, springs,
+                                                               {sep_x, sep_y, sep_z, sep_r2});
+      // The contacts' normals from the test's separations, in vector lanes (no loads but
+      // these); the distance waits in overlap for the radii of unequal grains.
 #pragma omp simd
       for (std::uint32_t q = 0; q < count; ++q) {
-        const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
-        const double rx = nearest_image(x[i] - x[j], period);
-        const double ry = y[i] - y[j], rz = z[i] - z[j];
-        const double dist = std::sqrt(rx * rx + ry * ry + rz * rz);
+        const double dist = std::sqrt(sep_r2[q]);
         const double inv_dist = 1 / dist;
-        const double nx = rx * inv_dist, ny = ry * inv_dist, nz = rz * inv_dist;
-        b.nx[q] = nx, b.ny[q] = ny, b.nz[q] = nz;
-        // The select leaves this loop scalar with GCC 12 (its vector form gathered radius[]):
-        // measured faster than the gathers, scene a 1.02-1.11x (docs/performance.md).
+        b.nx[q] = sep_x[q] * inv_dist, b.ny[q] = sep_y[q] * inv_dist, b.nz[q] = sep_z[q] * inv_dist;
+        b.overlap[q] = dist;
+      }
+      for (std::uint32_t q = 0; q < count; ++q) {
+        const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
+        const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q];
+        // Scalar: GCC 12's vector form of this loop gathers, and gathers are no faster than
+        // scalar loads on Zen 4 (docs/performance.md).
         const double ri = monodisperse ? uniform_radius : radius[i];
         const double rj = monodisperse ? uniform_radius : radius[j];
-        b.overlap[q] = ri + rj - dist;
+        b.overlap[q] = ri + rj - b.overlap[q];
         // Without friction spins never change and only the normal part of the contact points'
         // relative velocity matters, which they do not touch.
         double vrx = vx[i] - vx[j], vry = vy[i] - vy[j], vrz = vz[i] - vz[j];

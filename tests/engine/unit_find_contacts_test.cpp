@@ -1,7 +1,8 @@
 // The pair loop's contact test (engine/src/find_contacts.hpp) against its definition: pair k
 // of the list touches when the distance of its centres, to the nearest periodic image along x,
 // is below R_i + R_j, computed here directly, with dx - L round(dx / L) for the image; the
-// springs of the pairs held but no longer touching are zeroed, the others kept. The vector form
+// springs of the pairs held but no longer touching are zeroed, the others kept; each contact's
+// separation is reported. The vector form
 // (AVX-512 builds) must give the scalar form's output bit for bit, blocks of every size 1..64
 // included (its lane masks).
 #include <gtest/gtest.h>
@@ -65,6 +66,8 @@ struct Outcome {
   std::vector<std::uint32_t> contacts;
   std::vector<std::uint8_t> held;
   std::vector<double> sx, sy, sz;
+  // The contacts' separations as the test reports them, in contact order.
+  std::vector<double> rx, ry, rz, r2;
 };
 
 // The whole list in blocks of `block` pairs through `test`, the springs' flags random at start.
@@ -82,18 +85,25 @@ Outcome run_blocks(const Cloud& c, std::uint32_t block, bool history, Test test)
                          c.radius.data(), c.monodisperse, c.reach, kPeriod};
   const PairSpringsView springs{out.held.data(), out.sx.data(), out.sy.data(), out.sz.data()};
   std::vector<std::uint32_t> pair(64 + 8);
+  std::vector<double> rx(64 + 8), ry(64 + 8), rz(64 + 8), r2(64 + 8);
+  const PairSeparations separation{rx.data(), ry.data(), rz.data(), r2.data()};
   for (std::uint32_t k0 = 0; k0 < pairs; k0 += block) {
     const std::uint32_t size = std::min(block, pairs - k0);
-    const std::uint32_t count = test(in, k0, size, pair.data(), springs, history);
+    const std::uint32_t count = test(in, k0, size, pair.data(), springs, separation, history);
     out.contacts.insert(out.contacts.end(), pair.begin(), pair.begin() + count);
+    out.rx.insert(out.rx.end(), rx.begin(), rx.begin() + count);
+    out.ry.insert(out.ry.end(), ry.begin(), ry.begin() + count);
+    out.rz.insert(out.rz.end(), rz.begin(), rz.begin() + count);
+    out.r2.insert(out.r2.end(), r2.begin(), r2.begin() + count);
   }
   return out;
 }
 
 std::uint32_t scalar(const PairTestInput& in, std::uint32_t k0, std::uint32_t size,
-                     std::uint32_t* pair, const PairSpringsView& s, bool history) {
-  return history ? find_contacts_scalar<true>(in, k0, size, pair, s)
-                 : find_contacts_scalar<false>(in, k0, size, pair, s);
+                     std::uint32_t* pair, const PairSpringsView& s, const PairSeparations& r,
+                     bool history) {
+  return history ? find_contacts_scalar<true>(in, k0, size, pair, s, r)
+                 : find_contacts_scalar<false>(in, k0, size, pair, s, r);
 }
 
 TEST(FindContacts, ScalarFormMatchesTheDefinition) {
@@ -114,6 +124,16 @@ TEST(FindContacts, ScalarFormMatchesTheDefinition) {
       opened += zeroed, kept += was_held && touching;
     }
     EXPECT_EQ(out.contacts, expected) << (mono ? "equal grains" : "unequal grains");
+    // Each contact's separation: x_i - x_j to the nearest image (dx - L round(dx / L) here).
+    ASSERT_EQ(out.rx.size(), expected.size());
+    for (std::size_t q = 0; q < expected.size(); ++q) {
+      const std::uint32_t i = c.row[expected[q]], j = c.partner[expected[q]];
+      const double dx = image(c.x[i] - c.x[j]), dy = c.y[i] - c.y[j], dz = c.z[i] - c.z[j];
+      EXPECT_NEAR(out.rx[q], dx, 1e-12) << "contact " << q;
+      EXPECT_EQ(out.ry[q], dy) << "contact " << q;
+      EXPECT_EQ(out.rz[q], dz) << "contact " << q;
+      EXPECT_NEAR(out.r2[q], dx * dx + dy * dy + dz * dz, 1e-12) << "contact " << q;
+    }
     // The cloud exercises every case: contacts, open pairs, opened and kept springs.
     EXPECT_GT(expected.size(), 50u);
     EXPECT_GT(c.row.size(), expected.size() + 50);
@@ -124,8 +144,10 @@ TEST(FindContacts, ScalarFormMatchesTheDefinition) {
 
 // The form this build runs (find_contacts: the vector one on AVX-512 builds).
 std::uint32_t built(const PairTestInput& in, std::uint32_t k0, std::uint32_t size,
-                    std::uint32_t* pair, const PairSpringsView& s, bool history) {
-  return history ? find_contacts<true>(in, k0, size, pair, s) : find_contacts<false>(in, k0, size, pair, s);
+                    std::uint32_t* pair, const PairSpringsView& s, const PairSeparations& r,
+                    bool history) {
+  return history ? find_contacts<true>(in, k0, size, pair, s, r)
+                 : find_contacts<false>(in, k0, size, pair, s, r);
 }
 
 TEST(FindContacts, SeamAndExactContactDistance) {
@@ -145,9 +167,10 @@ TEST(FindContacts, SeamAndExactContactDistance) {
 TEST(FindContacts, VectorFormGivesTheScalarFormsOutput) {
 #if DEM_AVX512_CONTACT_TEST
   auto vector = [](const PairTestInput& in, std::uint32_t k0, std::uint32_t size,
-                   std::uint32_t* pair, const PairSpringsView& s, bool history) {
-    return history ? find_contacts_avx512<true>(in, k0, size, pair, s)
-                   : find_contacts_avx512<false>(in, k0, size, pair, s);
+                   std::uint32_t* pair, const PairSpringsView& s, const PairSeparations& r,
+                   bool history) {
+    return history ? find_contacts_avx512<true>(in, k0, size, pair, s, r)
+                   : find_contacts_avx512<false>(in, k0, size, pair, s, r);
   };
   for (const bool mono : {true, false})
     for (const bool history : {true, false})
@@ -160,6 +183,11 @@ TEST(FindContacts, VectorFormGivesTheScalarFormsOutput) {
         ASSERT_EQ(a.sx, b.sx) << "block " << block;
         ASSERT_EQ(a.sy, b.sy) << "block " << block;
         ASSERT_EQ(a.sz, b.sz) << "block " << block;
+        // Bit for bit: the force loop's normals come from these.
+        ASSERT_EQ(a.rx, b.rx) << "block " << block;
+        ASSERT_EQ(a.ry, b.ry) << "block " << block;
+        ASSERT_EQ(a.rz, b.rz) << "block " << block;
+        ASSERT_EQ(a.r2, b.r2) << "block " << block;
       }
 #else
   GTEST_SKIP() << "this build does not target AVX-512 (DEM_SIMD): only the scalar form is compiled";
