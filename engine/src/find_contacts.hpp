@@ -122,20 +122,31 @@ std::uint32_t find_contacts_avx512(const PairTestInput& in, std::uint32_t k0, st
     auto at = [&](__m256i index, const double* a) {
       return _mm512_mask_i32gather_pd(zero, live, index, a, 8);
     };
-    const __m512d dx = _mm512_sub_pd(at(i, in.x), at(j, in.x));
+    // The rows of a block's pairs come in order and a row has a few pairs: the eight pairs'
+    // rows almost always lie within eight consecutive grains, whose values one load and a
+    // permute give instead of a gather.
+    const std::uint32_t i_first = in.pair_row[k], i_span = in.pair_row[k + lanes - 1] - i_first;
+    const bool rows_near = i_span < 8;
+    const __m512i i_lane = _mm512_cvtepu32_epi64(_mm256_sub_epi32(i, _mm256_set1_epi32(static_cast<int>(i_first))));
+    const auto row_lanes = static_cast<__mmask8>((2u << (rows_near ? i_span : 0)) - 1);
+    auto at_row = [&](const double* a) {
+      return rows_near ? _mm512_maskz_permutexvar_pd(live, i_lane, _mm512_maskz_loadu_pd(row_lanes, a + i_first))
+                       : at(i, a);
+    };
+    const __m512d dx = _mm512_sub_pd(at_row(in.x), at(j, in.x));
     // dx + (dx > L/2 ? -L : (dx < -L/2 ? L : 0)), as nearest_image.
     const __m512d shift = _mm512_mask_blend_pd(
         _mm512_cmp_pd_mask(dx, half, _CMP_GT_OQ),
         _mm512_mask_blend_pd(_mm512_cmp_pd_mask(dx, minus_half, _CMP_LT_OQ), zero, plus_period),
         minus_period);
     const __m512d rx = _mm512_add_pd(dx, shift);
-    const __m512d ry = _mm512_sub_pd(at(i, in.y), at(j, in.y));
-    const __m512d rz = _mm512_sub_pd(at(i, in.z), at(j, in.z));
+    const __m512d ry = _mm512_sub_pd(at_row(in.y), at(j, in.y));
+    const __m512d rz = _mm512_sub_pd(at_row(in.z), at(j, in.z));
     const __m512d r2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(rx, rx), _mm512_mul_pd(ry, ry)),
                                      _mm512_mul_pd(rz, rz));
     __m512d reach2 = uniform_reach2;
     if (!in.monodisperse) {
-      const __m512d reach = _mm512_add_pd(at(i, in.radius), at(j, in.radius));
+      const __m512d reach = _mm512_add_pd(at_row(in.radius), at(j, in.radius));
       reach2 = _mm512_mul_pd(reach, reach);
     }
     const __mmask8 touch = _mm512_mask_cmp_pd_mask(live, r2, reach2, _CMP_LT_OQ);

@@ -36,7 +36,9 @@ double distance(const Cloud& c, std::uint32_t i, std::uint32_t j) {
   return std::sqrt(dx * dx + dy * dy + dz * dz);
 }
 
-Cloud make_cloud(bool monodisperse, std::uint64_t seed) {
+// row_step > 1: only the rows i that are multiples of it (the vector form loads a block's rows
+// in one go when they lie within eight grains, and gathers them otherwise).
+Cloud make_cloud(bool monodisperse, std::uint64_t seed, std::uint32_t row_step = 1) {
   Cloud c;
   c.monodisperse = monodisperse;
   std::mt19937_64 rng(seed);
@@ -55,7 +57,7 @@ Cloud make_cloud(bool monodisperse, std::uint64_t seed) {
   add(0.2, 20.0, 20.0), add(kPeriod - 0.7, 20.0, 20.0);      // |r| = 0.9 through the seam
   add(kPeriod - 0.1, 30.0, 30.0), add(0.85, 30.0, 30.0);     // |r| = 0.95 the other way
   const auto n = static_cast<std::uint32_t>(c.x.size());
-  for (std::uint32_t i = 0; i < n; ++i)
+  for (std::uint32_t i = 0; i < n; i += row_step)
     for (std::uint32_t j = i + 1; j < n; ++j)
       if (distance(c, i, j) < c.radius[i] + c.radius[j] + 0.4) c.row.push_back(i), c.partner.push_back(j);
   return c;
@@ -172,10 +174,11 @@ TEST(FindContacts, VectorFormGivesTheScalarFormsOutput) {
     return history ? find_contacts_avx512<true>(in, k0, size, pair, s, r)
                    : find_contacts_avx512<false>(in, k0, size, pair, s, r);
   };
+  for (const std::uint32_t row_step : {1u, 3u, 9u})
   for (const bool mono : {true, false})
     for (const bool history : {true, false})
       for (std::uint32_t block = 1; block <= 64; ++block) {
-        const Cloud c = make_cloud(mono, 20 + block);
+        const Cloud c = make_cloud(mono, 20 + block, row_step);
         const Outcome a = run_blocks(c, block, history, scalar);
         const Outcome b = run_blocks(c, block, history, vector);
         ASSERT_EQ(a.contacts, b.contacts) << "block " << block << (mono ? " equal" : " unequal");
