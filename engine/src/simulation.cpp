@@ -158,8 +158,10 @@ struct Simulation::Impl {
   std::vector<std::uint32_t> rows;
   std::vector<Spill> spills;
   std::vector<Sums> sums;
-  // Each thread's batch of contacts for the contact law (dem/contact_law.hpp).
-  using Batch = ContactBatch<64>;
+  // Each thread's batch of contacts for the contact law (dem/contact_law.hpp). 256 pairs of
+  // the list a block (about 100 contacts on a dense bed): scene a 1.07x without the audit
+  // against 64, 1.02x with it; 512 no longer fits the caches (0.88; docs/performance.md).
+  using Batch = ContactBatch<256>;
   std::vector<std::unique_ptr<Batch>> batches;
   std::uint64_t partitioned_build = 0;
   void partition(std::size_t n, std::span<const std::uint32_t> offsets,
@@ -518,7 +520,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     // lost); the second (vector lanes, gathers) evaluates the contacts; the third adds them to
     // the grains in pair order.
     constexpr std::uint32_t kBlock = Impl::Batch::capacity;
-    static_assert(kBlock <= 64, "find_contacts takes blocks of at most 64 pairs");
+    static_assert(kBlock % 64 == 0, "find_contacts takes the block 64 pairs at a time");
     const PairTestInput pair_test{pair_row, partner, x, y, z, radius, monodisperse, uniform_reach, period};
     const PairSpringsView springs{spring_held, spring_x, spring_y, spring_z};
     const std::uint32_t k_end = offsets[end];
@@ -526,8 +528,10 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
       const std::uint32_t size = std::min(kBlock, k_end - k0);
       alignas(64) std::uint32_t pair[kBlock + 8];
       alignas(64) double sep_x[kBlock + 8], sep_y[kBlock + 8], sep_z[kBlock + 8], sep_r2[kBlock + 8];
-      const std::uint32_t count = find_contacts<kGrainHistory>(pair_test, k0, size, pair, springs,
-                                                               {sep_x, sep_y, sep_z, sep_r2});
+      std::uint32_t count = 0;
+      for (std::uint32_t p0 = 0; p0 < size; p0 += 64)
+        count += find_contacts<kGrainHistory>(pair_test, k0 + p0, std::min(64u, size - p0), pair + count,
+                                              springs, {sep_x + count, sep_y + count, sep_z + count, sep_r2 + count});
       // The contacts' normals from the test's separations, in vector lanes (no loads but
       // these); the distance waits in overlap for the radii of unequal grains.
 #pragma omp simd
