@@ -35,6 +35,7 @@ constexpr int kUsage = 64, kDataError = 65, kNoInput = 66, kInternal = 70, kCant
 void usage() {
   std::cerr <<
       "usage: dem-bench CASE [--positions FILE] [--steps N] [--threads T] [--dt DT] [--json]\n"
+      "                      [--write-final FILE]\n"
       "       dem-bench CASE --write-settled FILE [--settle-time T] [--settle-ke K] [--dt DT]\n"
       "  CASE               case file (TOML or JSON)\n"
       "  --positions FILE   start state (x y z [vx vy vz [wx wy wz [d]]] a line)\n"
@@ -43,6 +44,7 @@ void usage() {
       "  --threads T        engine threads (default: the case's)\n"
       "  --dt DT            time step override, sqrt(D/g)\n"
       "  --json             one JSON object instead of text\n"
+      "  --write-final F    write the state at the end to F (full precision: compare with cmp)\n"
       "  --write-settled F  settle the case at inclination 0 and write the bed to F\n"
       "  --settle-time T    longest settling time, sqrt(D/g) (default 40)\n"
       "  --settle-ke K      stop once the kinetic energy per grain is below K, mgD (default 1e-5)\n";
@@ -79,7 +81,7 @@ std::string json_escape(const std::string& s) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string case_path, positions, settled_path;
+  std::string case_path, positions, settled_path, final_path;
   std::uint64_t steps = 1000, warmup = 0;
   unsigned threads = 0;
   double dt = 0, settle_time = 40, settle_ke = 1e-5;
@@ -103,6 +105,7 @@ int main(int argc, char** argv) {
       else if (arg == "--dt") dt = std::stod(value());
       else if (arg == "--json") json = true;
       else if (arg == "--write-settled") settled_path = value();
+      else if (arg == "--write-final") final_path = value();
       else if (arg == "--settle-time") settle_time = std::stod(value());
       else if (arg == "--settle-ke") settle_ke = std::stod(value());
       else if (arg == "-h" || arg == "--help") { usage(); return 0; }
@@ -195,6 +198,17 @@ int main(int argc, char** argv) {
         grains > 0 ? 2.0 * static_cast<double>(sim.contact_count()) / grains : 0;
     const std::uint64_t rss = peak_rss_bytes();
     const std::size_t state_bytes = sim.state_bytes();
+    if (!final_path.empty()) {
+      // The state at the end, at full precision: two engines (or builds) that should move the
+      // grains alike are compared with cmp.
+      std::ofstream out(final_path);
+      out << "# final state: " << command << "\n# t = " << sim.time() << "\n";
+      dem::write_grain_states(out, sim.grain_states());
+      if (!out) {
+        std::cerr << "dem-bench: cannot write " << final_path << "\n";
+        return kCantCreate;
+      }
+    }
     // How idle OpenMP threads wait at the barriers of each step: spinning ("active", libgomp's
     // default for a while) wins on dedicated cores and loses badly on a shared, oversubscribed
     // machine, where "passive" (sleep) is several times faster with two threads.

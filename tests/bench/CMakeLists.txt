@@ -5,3 +5,10 @@
 add_test(NAME hot_loops_are_vector_code
          COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/bench/check_vector_code.py $<TARGET_FILE:dem-bench>)
 set_tests_properties(hot_loops_are_vector_code PROPERTIES LABELS unit TIMEOUT 60 SKIP_RETURN_CODE 77)
+
+# dem-bench --write-final, the state two builds are compared by: every grain, independent of how
+# the steps are grouped, readable as a start state; an unwritable path refused. A few seconds.
+add_test(NAME dem_bench_writes_the_final_state
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/write_final_test.sh $<TARGET_FILE:dem-bench>
+                 ${PROJECT_SOURCE_DIR}/examples/quick.toml)
+set_tests_properties(dem_bench_writes_the_final_state PROPERTIES LABELS unit TIMEOUT 120)

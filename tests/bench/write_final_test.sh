@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# dem-bench --write-final: the state at the end, one grain a line at full precision, is what two
+# builds are compared by (docs/performance.md). It must hold every grain, read back as a start
+# state, not depend on how the steps were grouped (300 steps against 100 of warm-up and 200
+# timed: the same state bit for bit), and a path that cannot be written must fail naming it.
+set -euo pipefail
+bench=$1 case=$2
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+data() { grep -v '^#' "$1"; }
+
+"$bench" "$case" --steps 300 --write-final "$work/a.txt" > /dev/null
+"$bench" "$case" --warmup 100 --steps 200 --write-final "$work/b.txt" > /dev/null
+grains=$("$bench" "$case" --steps 1 --json | /usr/bin/python3 -c 'import json,sys; print(json.load(sys.stdin)["grains"])')
+lines=$(data "$work/a.txt" | wc -l)
+[[ $lines == "$grains" ]] || { echo "FAIL: $lines grain lines, $grains grains"; exit 1; }
+cmp <(data "$work/a.txt") <(data "$work/b.txt") || { echo "FAIL: 300 steps and 100 + 200 differ"; exit 1; }
+# The state moved: not the start state written back.
+"$bench" "$case" --steps 0 --write-final "$work/start.txt" > /dev/null
+if cmp -s <(data "$work/a.txt") <(data "$work/start.txt"); then echo "FAIL: the state did not move"; exit 1; fi
+# Read back as a start state (the springs of the contacts are not in it, so it is a new run).
+"$bench" "$case" --positions "$work/a.txt" --steps 100 --write-final "$work/c.txt" > /dev/null
+data "$work/c.txt" | wc -l | grep -qx "$grains" || { echo "FAIL: the read-back run lost grains"; exit 1; }
+set +e
+err=$("$bench" "$case" --steps 1 --write-final "$work/no/such/dir/f.txt" 2>&1 > /dev/null)
+rc=$?
+set -e
+[[ $rc == 73 && $err == *"no/such/dir/f.txt"* ]] || { echo "FAIL: unwritable path: rc $rc, '$err'"; exit 1; }
+echo "ok: $grains grains, 300 = 100 + 200 steps bit for bit, read back, unwritable path refused"
