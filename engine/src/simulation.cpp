@@ -458,8 +458,10 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
                      std::uint32_t i, std::uint32_t j) {
     ++sums.contacts;
     sums.elastic += b.elastic[q];
-    sums.springs += b.spring_energy[q];
-    sums.tangential_damping += b.tangential_damping[q];
+    if constexpr (kAudit) {  // what only the audit's losses read
+      sums.springs += b.spring_energy[q];
+      sums.tangential_damping += b.tangential_damping[q];
+    }
     if (b.overlap[q] > sums.deepest * reach) {
       sums.deepest = b.overlap[q] / reach;
       sums.deepest_i = i;
@@ -469,9 +471,10 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
 
   auto body = [&](unsigned t) {
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
-    std::fill(loads + std::size_t{first} * kStride, loads + std::size_t{end} * kStride, 0.0);
+    // Each grain's loads start from its weight (and zeros), in one pass.
     for (std::uint32_t i = first; i < end; ++i) {
       double* const load = loads + std::size_t{i} * kStride;
+      for (int c = 0; c < kStride; ++c) load[c] = 0.0;
       load[L::kFx] = g.mass[i] * gravity.x();
       load[L::kFy] = g.mass[i] * gravity.y();
       load[L::kFz] = g.mass[i] * gravity.z();
