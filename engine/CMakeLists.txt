@@ -23,8 +23,13 @@ target_compile_definitions(dem_engine PUBLIC EIGEN_DONT_PARALLELIZE)
 # No contraction of a * b + c into fused multiply-adds: the compiler contracts the vector body
 # of a loop and its scalar remainder differently, so a contact's force would depend on its
 # lane, that is on the neighbour list, and results on when the list was rebuilt.
+# No trapping math: the engine never enables or tests floating-point exceptions, and without
+# the promise to keep them the compiler may compute both sides of a select (a division or a
+# square root guarded by a test) in vector lanes. The same results bit for bit; scene a
+# 1.04-1.06x, scene c 1.03x (docs/performance.md).
 target_compile_options(dem_engine PUBLIC $<$<COMPILE_LANGUAGE:CXX>:-fno-math-errno>
-                                         $<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=off>)
+                                         $<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=off>
+                                         $<$<COMPILE_LANGUAGE:CXX>:-fno-trapping-math>)
 
 # Sinks fed by observers: the HDF5 result file.
 add_subdirectory(io)
