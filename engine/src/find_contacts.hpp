@@ -127,11 +127,12 @@ std::uint32_t find_contacts_avx512(const PairTestInput& in, std::uint32_t k0, st
     // permute give instead of a gather.
     const std::uint32_t i_first = in.pair_row[k], i_span = in.pair_row[k + lanes - 1] - i_first;
     const bool rows_near = i_span < 8;
-    const __m512i i_lane = _mm512_cvtepu32_epi64(_mm256_sub_epi32(i, _mm256_set1_epi32(static_cast<int>(i_first))));
+    const __m512i i_lane =
+        _mm512_cvtepu32_epi64(_mm256_sub_epi32(i, _mm256_set1_epi32(static_cast<int>(i_first))));
     const auto row_lanes = static_cast<__mmask8>((2u << (rows_near ? i_span : 0)) - 1);
     auto at_row = [&](const double* a) {
-      return rows_near ? _mm512_maskz_permutexvar_pd(live, i_lane, _mm512_maskz_loadu_pd(row_lanes, a + i_first))
-                       : at(i, a);
+      if (!rows_near) return at(i, a);
+      return _mm512_maskz_permutexvar_pd(live, i_lane, _mm512_maskz_loadu_pd(row_lanes, a + i_first));
     };
     const __m512d dx = _mm512_sub_pd(at_row(in.x), at(j, in.x));
     // dx + (dx > L/2 ? -L : (dx < -L/2 ? L : 0)), as nearest_image.

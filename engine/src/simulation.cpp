@@ -533,8 +533,9 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
       alignas(64) double sep_x[kBlock + 8], sep_y[kBlock + 8], sep_z[kBlock + 8], sep_r2[kBlock + 8];
       std::uint32_t count = 0;
       for (std::uint32_t p0 = 0; p0 < size; p0 += 64)
-        count += find_contacts<kGrainHistory>(pair_test, k0 + p0, std::min(64u, size - p0), pair + count,
-                                              springs, {sep_x + count, sep_y + count, sep_z + count, sep_r2 + count});
+        count += find_contacts<kGrainHistory>(
+            pair_test, k0 + p0, std::min(64u, size - p0), pair + count, springs,
+            {sep_x + count, sep_y + count, sep_z + count, sep_r2 + count});
       // The contacts' normals from the test's separations, in vector lanes (no loads but
       // these); the distance waits in overlap for the radii of unequal grains.
 #pragma omp simd
@@ -548,7 +549,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
         const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
         const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q];
         // Scalar: GCC 12's vector form of this loop gathers, and gathers are no faster than
-        // scalar loads on Zen 4 (docs/performance.md).
+        // scalar loads on Zen 4 or Zen 5 (0.95 measured in the tenth session, docs/performance.md).
         const double ri = monodisperse ? uniform_radius : radius[i];
         const double rj = monodisperse ? uniform_radius : radius[j];
         b.overlap[q] = ri + rj - b.overlap[q];

@@ -2,9 +2,9 @@
 // of the list touches when the distance of its centres, to the nearest periodic image along x,
 // is below R_i + R_j, computed here directly, with dx - L round(dx / L) for the image; the
 // springs of the pairs held but no longer touching are zeroed, the others kept; each contact's
-// separation is reported. The vector form
-// (AVX-512 builds) must give the scalar form's output bit for bit, blocks of every size 1..64
-// included (its lane masks).
+// separation is reported. The vector form (AVX-512 builds) must give the scalar form's output
+// bit for bit, blocks of every size 1..64 included (its lane masks), and rows near together or
+// far apart (its two ways of loading the rows' centres).
 #include <gtest/gtest.h>
 
 #include <cmath>
