@@ -76,10 +76,10 @@ struct Scene {
 
   // The energy audit (EnergyAudit): the losses measured every step as the works of the
   // dissipative normal and the tangential forces in the kicks, which costs the force loop and
-  // the kicks six more sums per grain (scene a of docs/performance.md: about 0.9 of the
-  // throughput without). Off, the trajectory is the same bit for bit; the samples' kinetic and elastic
-  // energies and gravity work are still measured, the losses and the residual are NaN, and
-  // the energy-balance check below is off.
+  // the kicks six more sums per grain (scene a of docs/performance.md: about 0.8 of the
+  // throughput without, tenth session). Off, the trajectory is the same bit for bit; the
+  // samples' kinetic and elastic energies and gravity work are still measured, the losses and
+  // the residual are NaN, and the energy-balance check below is off.
   bool energy_audit = true;
 
   // Blow-up detection: an overlap deeper than this fraction of the pair's mean diameter stops
