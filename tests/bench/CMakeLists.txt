@@ -12,3 +12,11 @@ add_test(NAME dem_bench_writes_the_final_state
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/write_final_test.sh $<TARGET_FILE:dem-bench>
                  ${PROJECT_SOURCE_DIR}/examples/quick.toml)
 set_tests_properties(dem_bench_writes_the_final_state PROPERTIES LABELS unit TIMEOUT 120)
+
+# bench/ab_rates.sh, the same-run A/B of two builds that every speed claim of docs/performance.md
+# rests on: its output's form and its refusal of a missing build. A few seconds.
+add_test(NAME ab_rates_compares_two_builds
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/ab_rates_test.sh ${PROJECT_SOURCE_DIR}/bench/ab_rates.sh
+                 ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR}/examples/positions_example.toml
+                 ${PROJECT_SOURCE_DIR}/examples/positions_example.txt)
+set_tests_properties(ab_rates_compares_two_builds PROPERTIES LABELS unit TIMEOUT 120)

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# bench/ab_rates.sh, the same-run comparison of two builds: with one build on both sides it
+# must print a line per round with both rates and their ratio, and a median line whose value
+# lies between the rounds' extremes; a build without dem-bench must be refused (exit 66)
+# naming the path. Rates of a tiny case on a shared host are noise: no ratio is asserted.
+set -euo pipefail
+script=$1 build=$2 case=$3 state=$4
+out=$("$script" --state "$state" --steps 50 --rounds 3 "$build" "$case" "$build" "$case")
+echo "$out"
+rounds=$(grep -c '^round [0-9]* A [0-9.e+]* B [0-9.e+]* B/A [0-9.]*$' <<< "$out")
+[[ $rounds == 3 ]] || { echo "FAIL: $rounds round lines"; exit 1; }
+/usr/bin/python3 - "$out" <<'PY'
+import sys
+lines = sys.argv[1].splitlines()
+ratios = [float(l.split()[-1]) for l in lines if l.startswith("round")]
+last = lines[-1].split()
+assert last[0:2] == ["median", "B/A"], last
+median, low, high = float(last[2]), float(last[6]), float(last[8])
+assert low == min(ratios) and high == max(ratios), (low, high, ratios)
+assert low <= median <= high and median > 0, (median, low, high)
+PY
+set +e
+err=$("$script" --state "$state" --steps 50 --rounds 1 /no/such/build "$case" "$build" "$case" 2>&1)
+rc=$?
+set -e
+[[ $rc == 66 && $err == *"/no/such/build/bench/dem-bench"* ]] || { echo "FAIL: missing build: rc $rc, '$err'"; exit 1; }
+echo "ok"
