@@ -198,17 +198,6 @@ int main(int argc, char** argv) {
         grains > 0 ? 2.0 * static_cast<double>(sim.contact_count()) / grains : 0;
     const std::uint64_t rss = peak_rss_bytes();
     const std::size_t state_bytes = sim.state_bytes();
-    if (!final_path.empty()) {
-      // The state at the end, at full precision: two engines (or builds) that should move the
-      // grains alike are compared with cmp.
-      std::ofstream out(final_path);
-      out << "# final state: " << command << "\n# t = " << sim.time() << "\n";
-      dem::write_grain_states(out, sim.grain_states());
-      if (!out) {
-        std::cerr << "dem-bench: cannot write " << final_path << "\n";
-        return kCantCreate;
-      }
-    }
     // How idle OpenMP threads wait at the barriers of each step: spinning ("active", libgomp's
     // default for a while) wins on dedicated cores and loses badly on a shared, oversubscribed
     // machine, where "passive" (sleep) is several times faster with two threads.
@@ -242,6 +231,18 @@ int main(int argc, char** argv) {
       std::printf("state bytes/grain:   %.1f (grain state + neighbour data + history)\n",
                   static_cast<double>(state_bytes) / grains);
       std::printf("peak RSS:            %.1f MiB\n", static_cast<double>(rss) / (1 << 20));
+    }
+    if (!final_path.empty()) {
+      // The state at the end, at full precision: two engines (or builds) that should move the
+      // grains alike are compared with cmp. Written after the measurement is printed, so a
+      // path that cannot be written loses nothing of it.
+      std::ofstream out(final_path);
+      out << "# final state: " << command << "\n# t = " << sim.time() << "\n";
+      dem::write_grain_states(out, sim.grain_states());
+      if (!out) {
+        std::cerr << "dem-bench: cannot write the final state to " << final_path << "\n";
+        return kCantCreate;
+      }
     }
   } catch (const dem::SimulationError& e) {
     std::cerr << "dem-bench: the run failed: " << e.what() << "\n";
