@@ -3,11 +3,13 @@
 #include <algorithm>
 #include <bit>
 #include <chrono>
+#include <cstring>
 #include <limits>
 #include <numeric>
 #include <cmath>
 #include <span>
 #include <sstream>
+#include <type_traits>
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -53,6 +55,11 @@ double stability_limit(const MaterialPair& pair, double effective_mass) {
 }
 
 }  // namespace
+
+// Two and four doubles as one value (GCC and clang vector extensions), where a loop over a few
+// values must be vector operations and the compiler does not make it so.
+typedef double Lanes2 __attribute__((vector_size(16)));
+typedef double Lanes4 __attribute__((vector_size(32)));
 
 // What the force evaluation leaves per grain for the kicks, interleaved (Impl::loads), kStride
 // values per grain: the force (mg); with the energy audit (Scene::energy_audit) the dissipative
@@ -413,46 +420,63 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
   constexpr bool kGrainHistory = kGrainFriction && GrainLaw == TangentialLaw::kHistory;
   constexpr bool kWallHistory = kWallFriction && WallLaw == TangentialLaw::kHistory;
 
-  // Adds a contact's results to grain i (+, into to_i: the grain's loads, or the running sum
-  // of its row) and to grain j (-; only when j is a grain): the force, the dissipative normal
+  // A grain's loads as kVectors vectors of kWidth doubles, in LoadLayout's order: what a
+  // contact adds to a grain is a few vector additions (GCC 12 left the loops over the values
+  // scalar wherever the row's running sum was kept in registers).
+  constexpr int kWidth = kStride % 4 == 0 ? 4 : 2;
+  using Lanes = std::conditional_t<kWidth == 4, Lanes4, Lanes2>;
+  constexpr int kVectors = kStride / kWidth;
+  struct LoadVectors {
+    Lanes v[kVectors];
+  };
+  auto add_into = [](double* at, const LoadVectors& add, int vectors) {
+    for (int k = 0; k < vectors; ++k) {
+      Lanes sofar;
+      std::memcpy(&sofar, at + k * kWidth, sizeof sofar);
+      sofar += add.v[k];
+      std::memcpy(at + k * kWidth, &sofar, sizeof sofar);
+    }
+  };
+  // Adds a contact's results to grain i (+, into row_i, the running sum of its row, or else
+  // in place) and to grain j (-; only when j is a grain): the force, the dissipative normal
   // force, the tangential force and the torque -R n x F_t. Grain i is always the thread's own;
   // j's sums go in place when the thread owns j, else into its spill (added after the loop, in
-  // thread order).
-  auto add_contact = [&]<bool kFriction, std::size_t N>(const ContactBatch<N>& b, std::size_t q,
-                                                        std::uint32_t i, double* load_i,
-                                                        std::uint32_t j, bool j_is_grain,
-                                                        std::uint32_t end, Impl::Spill& spill) {
+  // thread order). A frictionless contact adds only the vectors up to kFrictionless: the
+  // zeros it adds beyond leave every sum as it was (all start at +0).
+  auto add_contact = [radius, loads, add_into]<bool kFriction, std::size_t N>(
+                         const ContactBatch<N>& b, std::size_t q, std::uint32_t i,
+                         LoadVectors* row_i, std::uint32_t j, bool j_is_grain, std::uint32_t end,
+                         Impl::Spill& spill) {
     const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q];
     const double f_n = b.normal[q], d = b.normal_dissipative[q];
     const double tfx = b.tx[q], tfy = b.ty[q], tfz = b.tz[q];
     const double fx = f_n * nx + tfx, fy = f_n * ny + tfy, fz = f_n * nz + tfz;
     const double dnx = d * nx, dny = d * ny, dnz = d * nz;
-    constexpr int kUsed = kFriction ? kStride : L::kFrictionless;
+    constexpr int kUsed = kFriction ? kVectors : (L::kFrictionless + kWidth - 1) / kWidth;
     double tx, ty, tz;
     contact_torque(radius[i], nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
-    double to_i[kStride];
-    if constexpr (kAudit) {
-      const double values[] = {fx, fy, fz, dnx, dny, dnz, tfx, tfy, tfz, tx, ty, tz};
-      std::copy(values, values + kStride, to_i);
+    LoadVectors to_i;
+    if constexpr (kAudit)
+      to_i.v[0] = Lanes{fx, fy, fz, dnx}, to_i.v[1] = Lanes{dny, dnz, tfx, tfy},
+      to_i.v[2] = Lanes{tfz, tx, ty, tz};
+    else
+      to_i.v[0] = Lanes{fx, fy}, to_i.v[1] = Lanes{fz, tx}, to_i.v[2] = Lanes{ty, tz};
+    if (row_i) {
+      for (int k = 0; k < kUsed; ++k) row_i->v[k] += to_i.v[k];
     } else {
-      const double values[] = {fx, fy, fz, tx, ty, tz};
-      std::copy(values, values + kStride, to_i);
+      add_into(loads + std::size_t{i} * kStride, to_i, kUsed);
     }
-    for (int c = 0; c < kUsed; ++c) load_i[c] += to_i[c];
     if (!j_is_grain) return;
     // j receives -F_t at +R_j n: the same torque per unit radius.
     contact_torque(radius[j], nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
-    double to_j[kStride];
-    if constexpr (kAudit) {
-      const double values[] = {-fx, -fy, -fz, -dnx, -dny, -dnz, -tfx, -tfy, -tfz, tx, ty, tz};
-      std::copy(values, values + kStride, to_j);
-    } else {
-      const double values[] = {-fx, -fy, -fz, tx, ty, tz};
-      std::copy(values, values + kStride, to_j);
-    }
+    LoadVectors to_j;
+    if constexpr (kAudit)
+      to_j.v[0] = -to_i.v[0], to_j.v[1] = -to_i.v[1], to_j.v[2] = Lanes{-tfz, tx, ty, tz};
+    else
+      to_j.v[0] = -to_i.v[0], to_j.v[1] = Lanes{-fz, tx}, to_j.v[2] = Lanes{ty, tz};
     double* const load_j = j < end ? loads + std::size_t{j} * kStride
                                    : spill.values.data() + std::size_t{j - spill.begin} * kStride;
-    for (int c = 0; c < kUsed; ++c) load_j[c] += to_j[c];
+    add_into(load_j, to_j, kUsed);
   };
   auto add_sums = [](Impl::Sums& sums, const auto& b, std::size_t q, double reach,
                      std::uint32_t i, std::uint32_t j) {
@@ -509,11 +533,11 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     // row's sum does not depend on which open pairs the list holds). No pair has j == i, and
     // rows come in order, so a grain's sum as j of earlier rows is complete before its own.
     std::uint32_t row = first;
-    alignas(64) double row_sum[kStride] = {};
+    LoadVectors row_sum{};
     auto flush_row = [&] {
       if (row >= end) return;  // a thread without grains
-      double* const load = loads + std::size_t{row} * kStride;
-      for (int c = 0; c < kStride; ++c) load[c] += row_sum[c], row_sum[c] = 0;
+      add_into(loads + std::size_t{row} * kStride, row_sum, kVectors);
+      row_sum = LoadVectors{};
     };
 
     // The thread's pairs in blocks, three loops each: the first (find_contacts.hpp) finds the
@@ -580,7 +604,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
         if constexpr (kGrainHistory) spring_x[k] = b.sx[q], spring_y[k] = b.sy[q], spring_z[k] = b.sz[q];
         add_sums(sums, b, q, radius[i] + radius[j], i, j);
         if (i != row) flush_row(), row = i;
-        add_contact.template operator()<kGrainFriction>(b, q, i, row_sum, j, true, end, spill);
+        add_contact.template operator()<kGrainFriction>(b, q, i, &row_sum, j, true, end, spill);
       }
     }
     flush_row();
@@ -614,8 +638,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
             spring = Vec3(b.sx[q], b.sy[q], b.sz[q]);
           }
           add_sums(sums, b, q, 2 * radius[i], i, UINT32_MAX - w);
-          add_contact.template operator()<kWallFriction>(b, q, i, loads + std::size_t{i} * kStride, 0,
-                                                         false, end, m.spills[t]);
+          add_contact.template operator()<kWallFriction>(b, q, i, nullptr, 0, false, end,
+                                                         m.spills[t]);
         }
       };
       std::uint32_t count = 0;
