@@ -439,14 +439,16 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
   };
   // Adds a contact's results to grain i (+, into row_i, the running sum of its row, or else
   // in place) and to grain j (-; only when j is a grain): the force, the dissipative normal
-  // force, the tangential force and the torque -R n x F_t. Grain i is always the thread's own;
-  // j's sums go in place when the thread owns j, else into its spill (added after the loop, in
-  // thread order). A frictionless contact adds only the vectors up to kFrictionless: the
-  // zeros it adds beyond leave every sum as it was (all start at +0).
-  auto add_contact = [radius, loads, add_into]<bool kFriction, std::size_t N>(
-                         const ContactBatch<N>& b, std::size_t q, std::uint32_t i,
-                         LoadVectors* row_i, std::uint32_t j, bool j_is_grain, std::uint32_t end,
-                         Impl::Spill& spill) {
+  // force, the tangential force and the torque -R n x F_t (radii r_i, r_j, D). Grain i is
+  // always the thread's own; j's sums go in place when the thread owns j, else into its spill
+  // (added after the loop, in thread order). A frictionless contact adds only the vectors up to
+  // kFrictionless: the zeros it adds beyond leave every sum as it was (all start at +0).
+  // kEqualRadii: r_i == r_j, so j's torque is i's, and j's vectors are i's with the forces'
+  // signs flipped (x * -1 is -x and x * 1 is x, bit for bit: the sums of the general form).
+  auto add_contact = [loads, add_into]<bool kFriction, bool kEqualRadii, std::size_t N>(
+                         const ContactBatch<N>& b, std::size_t q, std::uint32_t i, double r_i,
+                         LoadVectors* row_i, std::uint32_t j, double r_j, bool j_is_grain,
+                         std::uint32_t end, Impl::Spill& spill) {
     const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q];
     const double f_n = b.normal[q], d = b.normal_dissipative[q];
     const double tfx = b.tx[q], tfy = b.ty[q], tfz = b.tz[q];
@@ -454,7 +456,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     const double dnx = d * nx, dny = d * ny, dnz = d * nz;
     constexpr int kUsed = kFriction ? kVectors : (L::kFrictionless + kWidth - 1) / kWidth;
     double tx, ty, tz;
-    contact_torque(radius[i], nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
+    contact_torque(r_i, nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
     LoadVectors to_i;
     if constexpr (kAudit)
       to_i.v[0] = Lanes{fx, fy, fz, dnx}, to_i.v[1] = Lanes{dny, dnz, tfx, tfy},
@@ -467,13 +469,20 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
       add_into(loads + std::size_t{i} * kStride, to_i, kUsed);
     }
     if (!j_is_grain) return;
-    // j receives -F_t at +R_j n: the same torque per unit radius.
-    contact_torque(radius[j], nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
     LoadVectors to_j;
-    if constexpr (kAudit)
-      to_j.v[0] = -to_i.v[0], to_j.v[1] = -to_i.v[1], to_j.v[2] = Lanes{-tfz, tx, ty, tz};
-    else
-      to_j.v[0] = -to_i.v[0], to_j.v[1] = Lanes{-fz, tx}, to_j.v[2] = Lanes{ty, tz};
+    if constexpr (kEqualRadii) {
+      if constexpr (kAudit)
+        to_j.v[0] = -to_i.v[0], to_j.v[1] = -to_i.v[1], to_j.v[2] = to_i.v[2] * Lanes{-1, 1, 1, 1};
+      else
+        to_j.v[0] = -to_i.v[0], to_j.v[1] = to_i.v[1] * Lanes{-1, 1}, to_j.v[2] = to_i.v[2];
+    } else {
+      // j receives -F_t at +R_j n: the same torque per unit radius.
+      contact_torque(r_j, nx, ny, nz, tfx, tfy, tfz, tx, ty, tz);
+      if constexpr (kAudit)
+        to_j.v[0] = -to_i.v[0], to_j.v[1] = -to_i.v[1], to_j.v[2] = Lanes{-tfz, tx, ty, tz};
+      else
+        to_j.v[0] = -to_i.v[0], to_j.v[1] = Lanes{-fz, tx}, to_j.v[2] = Lanes{ty, tz};
+    }
     double* const load_j = j < end ? loads + std::size_t{j} * kStride
                                    : spill.values.data() + std::size_t{j - spill.begin} * kStride;
     add_into(load_j, to_j, kUsed);
@@ -599,13 +608,23 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
         }
         evaluate_contacts<GrainLaw, kGrainFriction, true>(m.grain_grain, clip_grain, dt, count, b);
       }
-      for (std::uint32_t q = 0; q < count; ++q) {
-        const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
-        if constexpr (kGrainHistory) spring_x[k] = b.sx[q], spring_y[k] = b.sy[q], spring_z[k] = b.sz[q];
-        add_sums(sums, b, q, radius[i] + radius[j], i, j);
-        if (i != row) flush_row(), row = i;
-        add_contact.template operator()<kGrainFriction>(b, q, i, &row_sum, j, true, end, spill);
-      }
+      // Equal grains in their own copy of the loop: no radius to load, one torque per contact.
+      auto add_contacts = [&]<bool kEqualRadii>() {
+        for (std::uint32_t q = 0; q < count; ++q) {
+          const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
+          if constexpr (kGrainHistory) spring_x[k] = b.sx[q], spring_y[k] = b.sy[q], spring_z[k] = b.sz[q];
+          const double r_i = kEqualRadii ? uniform_radius : radius[i];
+          const double r_j = kEqualRadii ? uniform_radius : radius[j];
+          add_sums(sums, b, q, r_i + r_j, i, j);
+          if (i != row) flush_row(), row = i;
+          add_contact.template operator()<kGrainFriction, kEqualRadii>(b, q, i, r_i, &row_sum, j, r_j,
+                                                                      true, end, spill);
+        }
+      };
+      if (monodisperse)
+        add_contacts.template operator()<true>();
+      else
+        add_contacts.template operator()<false>();
     }
     flush_row();
     m.sums[t] = sums;
@@ -638,8 +657,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
             spring = Vec3(b.sx[q], b.sy[q], b.sz[q]);
           }
           add_sums(sums, b, q, 2 * radius[i], i, UINT32_MAX - w);
-          add_contact.template operator()<kWallFriction>(b, q, i, nullptr, 0, false, end,
-                                                         m.spills[t]);
+          add_contact.template operator()<kWallFriction, false>(b, q, i, radius[i], nullptr, 0, 0.0,
+                                                                false, end, m.spills[t]);
         }
       };
       std::uint32_t count = 0;
