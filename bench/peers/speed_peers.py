@@ -85,7 +85,12 @@ def cmd_table(a):
                                                 else float("nan"))
         if len(w) >= 9:
             ends.setdefault((code, t), []).append((float(w[7]), float(w[8])))
-    codes = [c for c in ("dem", "dem-noaudit", "lammps", "liggghts") if any(k[0] == c for k in runs)]
+    # "CODE@cpu2": CODE's one-thread runs on the second CPU of --cpus (speed_peers.sh --each-cpu).
+    known = ("dem", "dem@cpu2", "dem-noaudit", "dem-noaudit@cpu2", "lammps", "liggghts")
+    unknown = sorted({k[0] for k in runs} - set(known))
+    if unknown:
+        raise SystemExit("table: unknown code(s) in %s: %s" % (a.runs, " ".join(unknown)))
+    codes = [c for c in known if any(k[0] == c for k in runs)]
     threads = sorted({k[1] for k in runs})
     print(a.title)
     for col, name in ((0, "wall-clock rate, grain-steps per wall second"),
@@ -96,22 +101,39 @@ def cmd_table(a):
             vals = [runs[k][r][col] for r in sorted(runs[k])]
             ok = [v for v in vals if v == v]
             med[k] = statistics.median(ok) if ok else float("nan")
-            print("  %-11s %d  %10.4g   %s" % (k[0], k[1], med[k], " ".join("%.3g" % v for v in vals)))
+            print("  %-16s %d  %10.4g   %s" % (k[0], k[1], med[k], " ".join("%.3g" % v for v in vals)))
         # Same-run ratios: runs of one repeat were interleaved, so they shared the machine's load.
         ours = ("dem", "dem-noaudit")
         pairs = [(c, t, peer, t) for c in ours for peer in ("lammps", "liggghts") for t in threads]
         pairs += [(c, 2, c, 1) for c in ours] if 1 in threads and 2 in threads else []
         pairs += [("dem-noaudit", t, "dem", t) for t in threads]
+        labels = {}
+        for c in ours:
+            pairs += [(c + "@cpu2", 1, c, 1), (c, 2, c + "@cpu2", 1), (c, 2, "slower", 1)]
+            labels[(c + "@cpu2", 1, c, 1)] = "%s 1 thread, second CPU / first" % c
+            labels[(c, 2, c + "@cpu2", 1)] = "%s 2 / %s 1 thread on the second CPU" % (c, c)
+            labels[(c, 2, "slower", 1)] = "%s 2 / %s 1 thread on the slower CPU" % (c, c)
         for c1, t1, c2, t2 in pairs:
-            if (c1, t1) not in runs or (c2, t2) not in runs:
-                continue
-            reps = sorted(set(runs[(c1, t1)]) & set(runs[(c2, t2)]))
-            r = [runs[(c1, t1)][i][col] / runs[(c2, t2)][i][col] for i in reps]
+            if c2 == "slower":
+                # per repeat, the slower of the one-thread runs on the two CPUs: a static
+                # partition runs two threads at the slower vCPU's pace
+                both = [(c1, 1), (c1 + "@cpu2", 1)]
+                if (c1, t1) not in runs or any(k not in runs for k in both):
+                    continue
+                reps = sorted(set(runs[(c1, t1)]).intersection(*(runs[k] for k in both)))
+                r = [runs[(c1, t1)][i][col] / min(runs[k][i][col] for k in both) for i in reps]
+            else:
+                if (c1, t1) not in runs or (c2, t2) not in runs:
+                    continue
+                reps = sorted(set(runs[(c1, t1)]) & set(runs[(c2, t2)]))
+                r = [runs[(c1, t1)][i][col] / runs[(c2, t2)][i][col] for i in reps]
             r = [x for x in r if x == x]
             if not r:
                 continue
-            label = ("%s %d / %s %d thread" % (c1, t1, c2, t2)) if c1 == c2 else \
-                    ("%s / %s, %d thread(s) / rank(s)" % (c1, c2, t1))
+            label = labels.get((c1, t1, c2, t2))
+            if label is None:
+                label = ("%s %d / %s %d thread" % (c1, t1, c2, t2)) if c1 == c2 else \
+                        ("%s / %s, %d thread(s) / rank(s)" % (c1, c2, t1))
             print("  %-44s median %5.2f   same-run: %s" % (label, statistics.median(r),
                                                           " ".join("%.2f" % x for x in r)))
     if ends:

@@ -9,7 +9,7 @@
 #
 #   bench/peers/speed_peers.sh BUILD_DIR OUT_DIR [--scene a|b|c] [--steps N] [--repeat R]
 #                              [--codes "dem dem-noaudit lammps liggghts"] [--threads "1 2"]
-#                              [--cpus LIST] [--check [N] [--check-mu MU]]
+#                              [--cpus LIST [--each-cpu]] [--check [N] [--check-mu MU]]
 #
 #   BUILD_DIR  a build folder holding bench/dem-bench (and client/demctl for scene c's state)
 #   OUT_DIR    work files, runs.txt and the table (speed_<scene>.txt)
@@ -24,6 +24,9 @@
 #              LIST, e.g. --cpus 0,1. The two vCPUs of the shared VMs these numbers come from
 #              ran the same binary 1.2-1.5 times apart at one moment and the other way round an
 #              hour later; pinned, a one-thread ratio compares the two codes on one core.
+#   --each-cpu   with --cpus A,B: every one-thread run of dem / dem-noaudit also on B (rows
+#              "dem@cpu2"), and the two-thread ratio also against the slower of the two one-thread
+#              runs of each repeat: a static partition runs two threads at the slower vCPU's pace
 #   --check N  instead of timing: LAMMPS and LIGGGHTS on 1 rank for N steps (default 500)
 #              from the scene's start state, <v_x> and kinetic energies side by side
 #   --check-mu MU  the check with friction MU for every contact (e.g. 1000: no contact slides,
@@ -42,7 +45,7 @@ helper="$here/speed_peers.py"
 [[ $# -ge 2 ]] || { sed -n '2,30p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 64; }
 build=$(cd "$1" && pwd); mkdir -p "$2"; out=$(cd "$2" && pwd); shift 2
 scene=a; steps=20000; repeat=3; codes="dem lammps liggghts"; threads="1 2"; check=0; check_mu=""
-cpus=""
+cpus="" each_cpu=0
 while [[ $# -gt 0 ]]; do
   case $1 in
     --scene) scene=$2; shift 2 ;;
@@ -51,6 +54,7 @@ while [[ $# -gt 0 ]]; do
     --codes) codes=$2; shift 2 ;;
     --threads) threads=$2; shift 2 ;;
     --cpus) cpus=$2; shift 2 ;;
+    --each-cpu) each_cpu=1; shift ;;
     --check)
       if [[ $# -gt 1 && $2 != --* ]]; then check=$2; shift 2; else check=500; shift; fi ;;
     --check-mu) check_mu=$2; shift 2 ;;
@@ -64,6 +68,10 @@ case $scene in
      state=w34_h4_theta50_flow.txt ;;
   *) echo "--scene: a, b or c" >&2; exit 64 ;;
 esac
+if [[ $each_cpu -eq 1 && ! $cpus =~ ^[0-9]+,[0-9]+$ ]]; then
+  echo "--each-cpu needs --cpus with two CPUs, e.g. --cpus 0,1" >&2; exit 64
+fi
+second_cpu=${cpus##*,}
 # pin_for N: the taskset prefix of a run on N threads or ranks (none without --cpus).
 pin_for() {
   [[ -n $cpus ]] || return 0
@@ -150,10 +158,20 @@ for r in $(seq 1 "$repeat"); do
       tag="${c}_${t}_$r"
       if [[ $c == dem || $c == dem-noaudit ]]; then
         run_case=$case_file; [[ $c == dem ]] || run_case=$work/noaudit.toml
-        OMP_NUM_THREADS=$t nice -n 10 $(pin_for "$t") "$bench" "$run_case" --positions "$state" --steps "$steps" \
-          --threads "$t" --json > "$work/$tag.json"
-        "$py" -c "import json,sys; d=json.load(open(sys.argv[1])); print('$c $t $r', d['grains'], d['steps'], d['wall_seconds'], d['cpu_seconds'])" \
-          "$work/$tag.json" >> "$runs"
+        # dem_run CODE_NAME TAG PIN...: one run, its line in runs
+        dem_run() {
+          local name=$1 run_tag=$2; shift 2
+          OMP_NUM_THREADS=$t nice -n 10 "$@" "$bench" "$run_case" --positions "$state" --steps "$steps" \
+            --threads "$t" --json > "$work/$run_tag.json"
+          "$py" -c "import json,sys; d=json.load(open(sys.argv[1])); print('$name $t $r', d['grains'], d['steps'], d['wall_seconds'], d['cpu_seconds'])" \
+            "$work/$run_tag.json" >> "$runs"
+        }
+        dem_run "$c" "$tag" $(pin_for "$t")
+        if [[ $each_cpu -eq 1 && $t -eq 1 ]]; then
+          echo "done: $tag ($(tail -1 "$runs" | cut -d' ' -f6,7) s wall, cpu)" >&2
+          tag="${tag}_cpu2"
+          dem_run "$c@cpu2" "$tag" taskset -c "$second_cpu"
+        fi
       else
         peer "$c" "$t" "$steps" "$tag"
         read -r loop cpu < "$work/$tag.loop"
@@ -168,5 +186,5 @@ for r in $(seq 1 "$repeat"); do
   done
 done
 
-title="scene $scene: $(basename "$case_file" .toml), $grains grains, start state $(basename "$state"), $steps steps at dt = $dt, $repeat repeat(s)${cpus:+, pinned to CPUs $cpus}, load average $(cut -d' ' -f1-3 /proc/loadavg)"
+title="scene $scene: $(basename "$case_file" .toml), $grains grains, start state $(basename "$state"), $steps steps at dt = $dt, $repeat repeat(s)${cpus:+, pinned to CPUs $cpus}$([[ $each_cpu -eq 1 ]] && echo ", one-thread runs on each"), load average $(cut -d' ' -f1-3 /proc/loadavg)"
 "$py" "$helper" table "$runs" "$title" | tee "$out/speed_$scene.txt"

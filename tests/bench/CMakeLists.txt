@@ -20,3 +20,10 @@ add_test(NAME ab_rates_compares_two_builds
                  ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR}/examples/positions_example.toml
                  ${PROJECT_SOURCE_DIR}/examples/positions_example.txt)
 set_tests_properties(ab_rates_compares_two_builds PROPERTIES LABELS unit TIMEOUT 120)
+
+# bench/peers/speed_peers.py's table with the one-thread runs on each CPU (--each-cpu): the
+# two-thread ratio against the slower CPU of each repeat, by hand. Runs nothing: under a second.
+add_test(NAME speed_peers_table_takes_the_slower_cpu
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/speed_peers_table_test.sh
+                 ${PROJECT_SOURCE_DIR}/bench/peers/speed_peers.py)
+set_tests_properties(speed_peers_table_takes_the_slower_cpu PROPERTIES LABELS unit TIMEOUT 60)

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# bench/peers/speed_peers.py table with --each-cpu's rows: a runs file of two repeats whose
+# one-thread runs swap which CPU is faster. The two-thread rate over the slower CPU's one-thread
+# rate of the same repeat, by hand: repeat 1 1.25e6 / 6.667e5 = 1.875, repeat 2 9.091e5 / 5e5 =
+# 1.818, median 1.85; over the first CPU's: 1.25, 1.82. An unknown code is refused, naming it.
+set -euo pipefail
+table=$1
+work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
+cat > "$work/runs.txt" <<'RUNS'
+# code threads repeat grains steps wall_s cpu_s [v_x ke_per_grain]
+dem 1 1 1000 1000 1.0 1.0
+dem@cpu2 1 1 1000 1000 1.5 1.5
+dem 2 1 1000 1000 0.8 1.6
+dem 1 2 1000 1000 2.0 2.0
+dem@cpu2 1 2 1000 1000 1.0 1.0
+dem 2 2 1000 1000 1.1 2.2
+RUNS
+out=$(/usr/bin/python3 "$table" table "$work/runs.txt" "title")
+echo "$out"
+wall=$(sed -n '/^wall-clock/,/^CPU-time/p' <<< "$out")
+grep -q 'dem 2 / dem 1 thread on the slower CPU  *median  1.85   same-run: 1.88 1.82$' <<< "$wall" ||
+  { echo "FAIL: the slower-CPU ratio"; exit 1; }
+grep -q 'dem 2 / dem 1 thread  *median  1.53   same-run: 1.25 1.82$' <<< "$wall" ||
+  { echo "FAIL: the first-CPU ratio"; exit 1; }
+grep -q 'dem 1 thread, second CPU / first  *median  1.33   same-run: 0.67 2.00$' <<< "$wall" ||
+  { echo "FAIL: the CPUs' ratio"; exit 1; }
+echo "dem@cpu3 1 1 1000 1000 1.0 1.0" >> "$work/runs.txt"
+set +e
+err=$(/usr/bin/python3 "$table" table "$work/runs.txt" "title" 2>&1)
+rc=$?
+set -e
+[[ $rc != 0 && $err == *"unknown code(s)"*"dem@cpu3"* ]] || { echo "FAIL: unknown code: rc $rc, '$err'"; exit 1; }
+echo "ok"
