@@ -134,7 +134,7 @@ def cmd_table(a):
             if label is None:
                 label = ("%s %d / %s %d thread" % (c1, t1, c2, t2)) if c1 == c2 else \
                         ("%s / %s, %d thread(s) / rank(s)" % (c1, c2, t1))
-            print("  %-44s median %5.2f   same-run: %s" % (label, statistics.median(r),
+            print("  %-52s median %5.2f   same-run: %s" % (label, statistics.median(r),
                                                           " ".join("%.2f" % x for x in r)))
     if ends:
         # Same physics: the peers' state after the timed steps (the start state is the same).

@@ -42,7 +42,7 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/../.." && pwd)
 py=/usr/bin/python3
 helper="$here/speed_peers.py"
-[[ $# -ge 2 ]] || { sed -n '2,30p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 64; }
+[[ $# -ge 2 ]] || { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed -n 's/^# \{0,1\}//p'; exit 64; }
 build=$(cd "$1" && pwd); mkdir -p "$2"; out=$(cd "$2" && pwd); shift 2
 scene=a; steps=20000; repeat=3; codes="dem lammps liggghts"; threads="1 2"; check=0; check_mu=""
 cpus="" each_cpu=0
@@ -186,5 +186,6 @@ for r in $(seq 1 "$repeat"); do
   done
 done
 
-title="scene $scene: $(basename "$case_file" .toml), $grains grains, start state $(basename "$state"), $steps steps at dt = $dt, $repeat repeat(s)${cpus:+, pinned to CPUs $cpus}$([[ $each_cpu -eq 1 ]] && echo ", one-thread runs on each"), load average $(cut -d' ' -f1-3 /proc/loadavg)"
+each_note=""; [[ $each_cpu -eq 0 ]] || each_note=", one-thread runs on each"
+title="scene $scene: $(basename "$case_file" .toml), $grains grains, start state $(basename "$state"), $steps steps at dt = $dt, $repeat repeat(s)${cpus:+, pinned to CPUs $cpus}$each_note, load average $(cut -d' ' -f1-3 /proc/loadavg)"
 "$py" "$helper" table "$runs" "$title" | tee "$out/speed_$scene.txt"
