@@ -80,6 +80,9 @@ struct ContactBatch {
   // estimates of what the contact dissipated in the step (ContactDissipation), mgD.
   alignas(64) double elastic[kCapacity], spring_energy[kCapacity];
   alignas(64) double normal_damping[kCapacity], tangential_damping[kCapacity], sliding[kCapacity];
+  // Between the history law's two loops (evaluate_contacts): the tangential relative velocity
+  // of the contact points, sqrt(gD), and the Coulomb cap mu |F_n|, mg.
+  alignas(64) double vtx[kCapacity], vty[kCapacity], vtz[kCapacity], cap[kCapacity];
 };
 
 // The law over contacts [0, count) of a batch. kFriction false: no tangential force, and the
@@ -91,6 +94,12 @@ struct ContactBatch {
 template <TangentialLaw Law, bool kFriction, bool kPerContact = false, std::size_t N>
 inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, double dt,
                               std::size_t count, ContactBatch<N>& b) {
+  // The history law with friction runs in two loops, the spring's rotation in the first and
+  // the Coulomb cap in the second: each lane's chain of a division and a square root after
+  // another division and square root is long, and two shorter loops keep more contacts in
+  // flight. The same operations in the same order (no contraction into fused multiply-adds in
+  // the engine's build): the same bits as one loop.
+  constexpr bool kTwoLoops = kFriction && Law == TangentialLaw::kHistory;
 #pragma omp simd
   for (std::size_t q = 0; q < count; ++q) {
     const double k_n = kPerContact ? b.k_n[q] : c.k_n;
@@ -108,7 +117,6 @@ inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, d
     double elastic = 0.5 * k_n * overlap * overlap;
     double tx = 0, ty = 0, tz = 0, spring_energy = 0, damping = 0, sliding_loss = 0;
     if constexpr (kFriction) {
-      const double k_t = kPerContact ? b.k_t[q] : c.k_t;
       const double gamma_t = kPerContact ? b.gamma_t[q] : c.gamma_t;
       const double vtx = vx - v_n * nx, vty = vy - v_n * ny, vtz = vz - v_n * nz;
       const double vt2 = vtx * vtx + vty * vty + vtz * vtz;
@@ -124,25 +132,9 @@ inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, d
         const double projected2 = sx * sx + sy * sy + sz * sz;
         const double rotate = projected2 > 0 ? std::sqrt(old2 / (projected2 > 0 ? projected2 : 1.0)) : 1.0;
         sx = sx * rotate + vtx * dt, sy = sy * rotate + vty * dt, sz = sz * rotate + vtz * dt;
-        tx = -k_t * sx - gamma_t * vtx;
-        ty = -k_t * sy - gamma_t * vty;
-        tz = -k_t * sz - gamma_t * vtz;
-        // Sliding: cap at Coulomb and reset the spring to be consistent with the capped force,
-        // -k_t xi - gamma_t v_t = F_t (as LAMMPS' gran/hooke/history does); no spring to keep
-        // when k_t = 0 (an explicit-form choice). Squares compared: no sqrt for a sticking one.
-        const double ft2 = tx * tx + ty * ty + tz * tz;
-        const bool sliding = ft2 > f_max * f_max;
-        const double scale = sliding ? f_max / std::sqrt(ft2 > 0 ? ft2 : 1.0) : 1.0;
-        tx *= scale, ty *= scale, tz *= scale;
-        const double reset = k_t > 0 ? -1.0 / (k_t > 0 ? k_t : 1.0) : 0.0;
-        sx = sliding ? (tx + gamma_t * vtx) * reset : sx;
-        sy = sliding ? (ty + gamma_t * vty) * reset : sy;
-        sz = sliding ? (tz + gamma_t * vtz) * reset : sz;
+        // The cap is the second loop's.
         b.sx[q] = sx, b.sy[q] = sy, b.sz[q] = sz;
-        damping = sliding ? 0.0 : gamma_t * vt2 * dt;
-        sliding_loss = sliding ? -(tx * vtx + ty * vty + tz * vtz) * dt : 0.0;
-        spring_energy = 0.5 * k_t * (sx * sx + sy * sy + sz * sz);
-        elastic += spring_energy;
+        b.vtx[q] = vtx, b.vty[q] = vty, b.vtz[q] = vtz, b.cap[q] = f_max;
       } else {
         // Viscous: F_t = -min(gamma_t |v_t|, mu |F_n|) v_t / |v_t|.
         const double vt = std::sqrt(vt2);
@@ -158,11 +150,44 @@ inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, d
     } else if constexpr (Law == TangentialLaw::kHistory) {
       b.sx[q] = 0, b.sy[q] = 0, b.sz[q] = 0;
     }
-    b.tx[q] = tx, b.ty[q] = ty, b.tz[q] = tz;
     b.elastic[q] = elastic;
-    b.spring_energy[q] = spring_energy;
-    b.tangential_damping[q] = damping;
-    b.sliding[q] = sliding_loss;
+    if constexpr (!kTwoLoops) {
+      b.tx[q] = tx, b.ty[q] = ty, b.tz[q] = tz;
+      b.spring_energy[q] = spring_energy;
+      b.tangential_damping[q] = damping;
+      b.sliding[q] = sliding_loss;
+    }
+  }
+  if constexpr (kTwoLoops) {
+#pragma omp simd
+    for (std::size_t q = 0; q < count; ++q) {
+      const double k_t = kPerContact ? b.k_t[q] : c.k_t;
+      const double gamma_t = kPerContact ? b.gamma_t[q] : c.gamma_t;
+      const double vtx = b.vtx[q], vty = b.vty[q], vtz = b.vtz[q], f_max = b.cap[q];
+      const double vt2 = vtx * vtx + vty * vty + vtz * vtz;
+      double sx = b.sx[q], sy = b.sy[q], sz = b.sz[q];
+      double tx = -k_t * sx - gamma_t * vtx;
+      double ty = -k_t * sy - gamma_t * vty;
+      double tz = -k_t * sz - gamma_t * vtz;
+      // Sliding: cap at Coulomb and reset the spring to be consistent with the capped force,
+      // -k_t xi - gamma_t v_t = F_t (as LAMMPS' gran/hooke/history does); no spring to keep
+      // when k_t = 0 (an explicit-form choice). Squares compared: no sqrt for a sticking one.
+      const double ft2 = tx * tx + ty * ty + tz * tz;
+      const bool sliding = ft2 > f_max * f_max;
+      const double scale = sliding ? f_max / std::sqrt(ft2 > 0 ? ft2 : 1.0) : 1.0;
+      tx *= scale, ty *= scale, tz *= scale;
+      const double reset = k_t > 0 ? -1.0 / (k_t > 0 ? k_t : 1.0) : 0.0;
+      sx = sliding ? (tx + gamma_t * vtx) * reset : sx;
+      sy = sliding ? (ty + gamma_t * vty) * reset : sy;
+      sz = sliding ? (tz + gamma_t * vtz) * reset : sz;
+      b.sx[q] = sx, b.sy[q] = sy, b.sz[q] = sz;
+      const double spring_energy = 0.5 * k_t * (sx * sx + sy * sy + sz * sz);
+      b.tx[q] = tx, b.ty[q] = ty, b.tz[q] = tz;
+      b.elastic[q] += spring_energy;
+      b.spring_energy[q] = spring_energy;
+      b.tangential_damping[q] = sliding ? 0.0 : gamma_t * vt2 * dt;
+      b.sliding[q] = sliding ? -(tx * vtx + ty * vty + tz * vtz) * dt : 0.0;
+    }
   }
 }
 
