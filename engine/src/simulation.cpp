@@ -976,11 +976,11 @@ void Simulation::step(std::uint64_t count) {
       // The drift in a loop of its own, reading back the velocities just written: GCC 12
       // unrolls each loop over the block completely, and one loop doing both spilled many
       // registers (1.015-1.023x with the audit, 1.029x without, docs/performance.md).
+      if constexpr (kDrift) {
 #pragma omp simd
-      for (std::size_t q = 0; q < size; ++q) {
-        const std::size_t i = b0 + q;
-        const double ux = vx[i], uy = vy[i], uz = vz[i];
-        if constexpr (kDrift) {
+        for (std::size_t q = 0; q < size; ++q) {
+          const std::size_t i = b0 + q;
+          const double ux = vx[i], uy = vy[i], uz = vz[i];
           const double xn = wrap_into_period(x[i] + step_dt * ux, period);
           const double yn = y[i] + step_dt * uy, zn = z[i] + step_dt * uz;
           x[i] = xn, y[i] = yn, z[i] = zn;

@@ -2,7 +2,8 @@
 # dem-bench --write-final: the state at the end, one grain a line at full precision, is what two
 # builds are compared by (docs/performance.md). It must hold every grain, read back as a start
 # state, not depend on how the steps were grouped (300 steps against 100 of warm-up and 200
-# timed: the same state bit for bit), and a path that cannot be written must fail naming it, the measurement still printed.
+# timed: the same state bit for bit), and a path that cannot be written must fail naming it,
+# the measurement still printed.
 set -euo pipefail
 bench=$1 case=$2
 work=$(mktemp -d)
@@ -22,7 +23,7 @@ if cmp -s <(data "$work/a.txt") <(data "$work/start.txt"); then echo "FAIL: the 
 "$bench" "$case" --positions "$work/a.txt" --steps 100 --write-final "$work/c.txt" > /dev/null
 data "$work/c.txt" | wc -l | grep -qx "$grains" || { echo "FAIL: the read-back run lost grains"; exit 1; }
 set +e
-err=$("$bench" "$case" --steps 1 --json --write-final "$work/no/such/dir/f.txt" 2> "$work/err.txt" > "$work/out.json")
+"$bench" "$case" --steps 1 --json --write-final "$work/no/such/dir/f.txt" 2> "$work/err.txt" > "$work/out.json"
 rc=$?
 set -e
 err=$(cat "$work/err.txt")

@@ -76,8 +76,8 @@ struct Scene {
 
   // The energy audit (EnergyAudit): the losses measured every step as the works of the
   // dissipative normal and the tangential forces in the kicks, which costs the force loop and
-  // the kicks six more sums per grain (scene a of docs/performance.md: about 0.8 of the
-  // throughput without, tenth session). Off, the trajectory is the same bit for bit; the
+  // the kicks six more sums per grain (scene a of docs/performance.md: about 0.85 of the
+  // throughput without, eleventh session). Off, the trajectory is the same bit for bit; the
   // samples' kinetic and elastic energies and gravity work are still measured, the losses and
   // the residual are NaN, and the energy-balance check below is off.
   bool energy_audit = true;
