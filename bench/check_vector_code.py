@@ -10,7 +10,9 @@ registers. On an AVX-512 build (any zmm in the engine's force loop), it requires
   - every kick/drift pass that drifts (Simulation::step's per-range lambda, operator()<...,
     true>): at least --kick-min zmm instructions (1,100-1,660 at the end of the eighth session,
     694-1,662 with the energy audit off; 5-27 when the loop had fallen back to scalar, 89-91
-    with it forced scalar now, `omp simd safelen(1)`: the loads' transposition's intrinsics);
+    with it forced scalar, `omp simd safelen(1)`: the loads' transposition's intrinsics; since
+    the twelfth session the pass is written for eight lanes (Lanes8) and no longer unrolled
+    over its block: 140-231 of 540-790 instructions);
   - every force evaluation's pair loop (the largest lambda of each compute_forces_impl): at
     least --force-min (117-183: the contact law's lanes);
   - the contact test's AVX-512 form (find_contacts_avx512): present, at least --test-min.
@@ -50,7 +52,7 @@ def zmm_counts(binary):
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("binary")
-    p.add_argument("--kick-min", type=int, default=300)
+    p.add_argument("--kick-min", type=int, default=120)
     p.add_argument("--force-min", type=int, default=60)
     p.add_argument("--test-min", type=int, default=20)
     a = p.parse_args()

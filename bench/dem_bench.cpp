@@ -231,6 +231,14 @@ int main(int argc, char** argv) {
       std::printf("state bytes/grain:   %.1f (grain state + neighbour data + history)\n",
                   static_cast<double>(state_bytes) / grains);
       std::printf("peak RSS:            %.1f MiB\n", static_cast<double>(rss) / (1 << 20));
+      if (scene.energy_audit) {
+        // At full precision: builds that should compute alike are compared on these too.
+        const dem::EnergyAudit e = sim.energy();
+        std::printf("energy audit at end: residual %.17g, gravity work %.17g, normal damping %.17g, "
+                    "tangential damping %.17g, sliding %.17g, elastic %.17g (mgD)\n",
+                    e.residual, e.gravity_work, e.dissipated_normal_damping,
+                    e.dissipated_tangential_damping, e.dissipated_sliding, e.elastic);
+      }
     }
     if (!final_path.empty()) {
       // The state at the end, at full precision: two engines (or builds) that should move the

@@ -788,33 +788,69 @@ void Simulation::compute_forces(bool advance, AfterForces&& after_forces) {
 }
 
 namespace {
-// One grain's values in a block transposed value-major (the kick/drift pass): value c of the
-// grain at `at` is at[c * kStride]. A named class: clang rejects the unnamed one a lambda held.
-template <std::size_t kStride>
-struct ColumnOf {
-  const double* at;
-  double operator[](int c) const { return at[static_cast<std::size_t>(c) * kStride]; }
-};
 
+// Eight grains' values in one vector (GCC/clang vector extensions: AVX-512 registers, or two
+// to four narrower ones on other builds), and the helpers the kick/drift pass writes its
+// arithmetic with once, for eight grains or for one (T = Lanes8 or double, the lanes doing
+// exactly the scalar operations: the same bits either way).
+typedef double Lanes8 __attribute__((vector_size(64)));
+typedef std::int64_t Mask8 __attribute__((vector_size(64)));
+template <typename T>
+constexpr bool kIsLanes = std::is_same_v<T, Lanes8>;
+template <typename T>
+inline T load_as(const double* at) {
+  if constexpr (kIsLanes<T>) {
+    T v;
+    std::memcpy(&v, at, sizeof v);
+    return v;
+  } else {
+    return *at;
+  }
+}
+template <typename T>
+inline void store_as(double* at, T v) {
+  if constexpr (kIsLanes<T>)
+    std::memcpy(at, &v, sizeof v);
+  else
+    *at = v;
+}
+template <typename T>
+inline T splat(double v) {
+  if constexpr (kIsLanes<T>)
+    return T{v, v, v, v, v, v, v, v};
+  else
+    return v;
+}
+// m ? a : b, lane by lane (m a comparison's result: all bits set where true).
+template <typename M, typename T>
+inline T select(M m, T a, T b) {
+  if constexpr (kIsLanes<T>)
+    return reinterpret_cast<T>((reinterpret_cast<Mask8>(a) & m) | (reinterpret_cast<Mask8>(b) & ~m));
+  else
+    return m ? a : b;
+}
+template <typename T>
+inline auto finite(T v) {
+  if constexpr (kIsLanes<T>)
+    return (v - v) == Lanes8{};  // inf - inf and NaN - NaN are NaN
+  else
+    return std::isfinite(v);
+}
 // A sum in eight lanes, each adding the values at the same index mod 8 in index order, then
 // the lanes in order: vectorised or not, the result is the same, and it depends only on the
-// values and their order.
+// values and their order. add(v, q) adds eight values at q (a multiple of 8) or one.
 struct LaneSums {
-  double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-  std::size_t next = 0;  // lane of the next value
-  void add(const double* values, std::size_t count) {
-    std::size_t k = 0;
-    if (next == 0)  // whole rows of eight: one vector addition each
-      for (; k + 8 <= count; k += 8)
-        for (int l = 0; l < 8; ++l) lane[l] += values[k + l];
-    for (; k < count; ++k) {
-      lane[next] += values[k];
-      next = (next + 1) & 7;
-    }
+  Lanes8 lane{};
+  template <typename T>
+  void add(T v, std::size_t q) {
+    if constexpr (kIsLanes<T>)
+      lane += v;
+    else
+      lane[q & 7] += v;
   }
   double total() const {
     double sum = 0;
-    for (double v : lane) sum += v;
+    for (int l = 0; l < 8; ++l) sum += lane[l];
     return sum;
   }
 };
@@ -915,110 +951,115 @@ void Simulation::step(std::uint64_t count) {
     const double* const x_built = m.neighbors.x_at_build().data();
     const double* const y_built = m.neighbors.y_at_build().data();
     const double* const z_built = m.neighbors.z_at_build().data();
-    const double h = half, step_dt = dt, period = length, gap = width;
+    const double h = half, step_dt = dt, period = length, gap = width, half_period = 0.5 * length;
     const bool has_base = base, has_sides = side_walls;
     double* const sums_of_blocks = block_sums.data();
     double check = 0, dx_min = std::numeric_limits<double>::infinity(),
            dx_max = -std::numeric_limits<double>::infinity(), dyz2_max = 0;
     int escaped = 0;
+    // What the pass reduces over all grains, lane by lane (lane q mod 8 for the grains past
+    // the last eight of a block), then over the lanes.
+    Lanes8 checks{}, dx_mins = splat<Lanes8>(dx_min), dx_maxs = splat<Lanes8>(dx_max), dyz2_maxs{};
+    Mask8 outside{};
     for (std::size_t b0 = first; b0 < end; b0 += kBlock) {
       const std::size_t size = std::min(kBlock, end - b0);
-      // Per grain of the block: the works of each half kick, the momentum after the drift.
-      alignas(64) double wn[2][kBlock], wt[2][kBlock], mx[kBlock], my[kBlock], mz[kBlock];
-      // And what the pass reduces over all grains, per grain here and reduced after the loop:
-      // with reductions in its clauses GCC 12 left this loop scalar.
-      alignas(64) double checks[kBlock], dxs[kBlock], dyz2s[kBlock];
-      alignas(64) std::uint8_t outside[kBlock];
+      // Per block: the works of each half kick, the momentum after the drift.
+      LaneSums wn[2], wt[2], mx, my, mz;
       // The block's loads, grain-major in Impl::loads, transposed (transpose.hpp): GCC 12 does
-      // not vectorise the loop below over a group of twelve strided loads.
+      // not vectorise a loop over a group of twelve strided loads.
       alignas(64) double block_loads[kStride][kBlock];
       transpose_rows(loads + b0 * kStride, size, block_loads);
-#pragma omp simd
-      for (std::size_t q = 0; q < size; ++q) {
+      // Eight grains at b0 + q (T = Lanes8) or one (double): written out for eight lanes, not
+      // left to the vectoriser, which unrolled the block's loops completely and spilled
+      // registers (about 47 instructions a grain).
+      auto grains = [&]<typename T>(std::size_t q) {
         const std::size_t i = b0 + q;
-        const ColumnOf<kBlock> load{&block_loads[0][q]};
-        const double im = kUniform ? inv_mass0 : inv_mass[i];
-        const double ax = h * load[L::kFx] * im, ay = h * load[L::kFy] * im, az = h * load[L::kFz] * im;
-        double ux = vx[i], uy = vy[i], uz = vz[i];
-        double sx = 0, sy = 0, sz = 0, bx = 0, by = 0, bz = 0;
-        double spins = 0;  // their sum after the first half kick, for checks
+        auto load = [&](int c) { return load_as<T>(&block_loads[c][q]); };
+        const T im = kUniform ? splat<T>(inv_mass0) : load_as<T>(inv_mass + i);
+        const T ax = h * load(L::kFx) * im, ay = h * load(L::kFy) * im, az = h * load(L::kFz) * im;
+        T ux = load_as<T>(vx + i), uy = load_as<T>(vy + i), uz = load_as<T>(vz + i);
+        T sx{}, sy{}, sz{}, bx{}, by{}, bz{};
+        T spins{};  // their sum after the first half kick, for checks
         if constexpr (kRotation) {
-          sx = wx[i], sy = wy[i], sz = wz[i];
-          const double ii = kUniform ? inv_inertia0 : inv_inertia[i];
-          bx = h * load[L::kTx] * ii, by = h * load[L::kTy] * ii, bz = h * load[L::kTz] * ii;
+          sx = load_as<T>(wx + i), sy = load_as<T>(wy + i), sz = load_as<T>(wz + i);
+          const T ii = kUniform ? splat<T>(inv_inertia0) : load_as<T>(inv_inertia + i);
+          bx = h * load(L::kTx) * ii, by = h * load(L::kTy) * ii, bz = h * load(L::kTz) * ii;
         }
-        // Each half kick with its index a constant: with a loop over the kicks inside, GCC 12
-        // left this loop scalar.
         auto half_kick = [&]<int kick>() {
-          const double nx = ux + ax, ny = uy + ay, nz = uz + az;
-          const double sumx = ux + nx, sumy = uy + ny, sumz = uz + nz;
+          const T nx = ux + ax, ny = uy + ay, nz = uz + az;
+          const T sumx = ux + nx, sumy = uy + ny, sumz = uz + nz;
           if constexpr (kAudit)
-            wn[kick][q] = load[L::kDnx] * sumx + load[L::kDny] * sumy + load[L::kDnz] * sumz;
+            wn[kick].add(load(L::kDnx) * sumx + load(L::kDny) * sumy + load(L::kDnz) * sumz, q);
           if constexpr (kRotation) {
-            const double mx_ = sx + bx, my_ = sy + by, mz_ = sz + bz;
+            const T mx_ = sx + bx, my_ = sy + by, mz_ = sz + bz;
             // Torques come from the tangential forces only (normal forces pass through the
             // centres).
             if constexpr (kAudit)
-              wt[kick][q] = load[L::kFtx] * sumx + load[L::kFty] * sumy + load[L::kFtz] * sumz +
-                            load[L::kTx] * (sx + mx_) + load[L::kTy] * (sy + my_) +
-                            load[L::kTz] * (sz + mz_);
+              wt[kick].add(load(L::kFtx) * sumx + load(L::kFty) * sumy + load(L::kFtz) * sumz +
+                               load(L::kTx) * (sx + mx_) + load(L::kTy) * (sy + my_) +
+                               load(L::kTz) * (sz + mz_),
+                           q);
             sx = mx_, sy = my_, sz = mz_;
             if constexpr (kick == 0) spins = sx + sy + sz;
           }
           ux = nx, uy = ny, uz = nz;
-          if constexpr (kick == 0) checks[q] = spins + (ux + uy + uz);
+          if constexpr (kick == 0) {
+            const T check_of_grain = spins + (ux + uy + uz);
+            if constexpr (kIsLanes<T>)
+              checks += check_of_grain;
+            else
+              checks[q & 7] += check_of_grain;
+          }
         };
         half_kick.template operator()<0>();
         if constexpr (kKicks == 2) half_kick.template operator()<1>();
-        vx[i] = ux, vy[i] = uy, vz[i] = uz;
-        if constexpr (kRotation) wx[i] = sx, wy[i] = sy, wz[i] = sz;
-      }
-      // The drift in a loop of its own, reading back the velocities just written: GCC 12
-      // unrolls each loop over the block completely, and one loop doing both spilled many
-      // registers (1.015-1.023x with the audit, 1.029x without, docs/performance.md).
-      if constexpr (kDrift) {
-#pragma omp simd
-        for (std::size_t q = 0; q < size; ++q) {
-          const std::size_t i = b0 + q;
-          const double ux = vx[i], uy = vy[i], uz = vz[i];
-          const double xn = wrap_into_period(x[i] + step_dt * ux, period);
-          const double yn = y[i] + step_dt * uy, zn = z[i] + step_dt * uz;
-          x[i] = xn, y[i] = yn, z[i] = zn;
-          const double mi = kUniform ? mass0 : mass[i];
-          mx[q] = mi * ux, my[q] = mi * uy, mz[q] = mi * uz;
+        store_as(vx + i, ux), store_as(vy + i, uy), store_as(vz + i, uz);
+        if constexpr (kRotation) store_as(wx + i, sx), store_as(wy + i, sy), store_as(wz + i, sz);
+        if constexpr (kDrift) {
+          T xn = load_as<T>(x + i) + step_dt * ux;
+          xn = select(xn >= period, xn - period, select(xn < 0.0, xn + period, xn));  // wrap_into_period
+          const T yn = load_as<T>(y + i) + step_dt * uy, zn = load_as<T>(z + i) + step_dt * uz;
+          store_as(x + i, xn), store_as(y + i, yn), store_as(z + i, zn);
+          const T mi = kUniform ? splat<T>(mass0) : load_as<T>(mass + i);
+          mx.add(mi * ux, q), my.add(mi * uy, q), mz.add(mi * uz, q);
           // Written so that NaN fails too.
-          const bool inside = xn >= 0 && xn < period && (!has_sides || (yn >= 0 && yn <= gap)) &&
-                              (!has_base || zn >= 0) && std::isfinite(yn + zn);
-          outside[q] = inside ? 0 : 1;
-          const double dx = nearest_image(xn - x_built[i], period);
-          const double dy = yn - y_built[i], dz = zn - z_built[i];
-          dxs[q] = dx, dyz2s[q] = dy * dy + dz * dz;
+          auto inside = (xn >= 0.0) & (xn < period) & finite(yn + zn);
+          if (has_sides) inside = inside & (yn >= 0.0) & (yn <= gap);
+          if (has_base) inside = inside & (zn >= 0.0);
+          T dx = xn - load_as<T>(x_built + i);
+          dx = dx + select(dx > half_period, splat<T>(-period),
+                           select(dx < -half_period, splat<T>(period), T{}));  // nearest_image
+          const T dy = yn - load_as<T>(y_built + i), dz = zn - load_as<T>(z_built + i);
+          const T dyz2 = dy * dy + dz * dz;
+          if constexpr (kIsLanes<T>) {
+            outside = outside | ~inside;
+            dx_mins = select(dx < dx_mins, dx, dx_mins), dx_maxs = select(dx_maxs < dx, dx, dx_maxs);
+            dyz2_maxs = select(dyz2_maxs < dyz2, dyz2, dyz2_maxs);
+          } else {
+            const std::size_t l = q & 7;
+            if (!inside) outside[l] = -1;
+            dx_mins[l] = std::min(dx_mins[l], dx), dx_maxs[l] = std::max(dx_maxs[l], dx);
+            dyz2_maxs[l] = std::max(dyz2_maxs[l], dyz2);
+          }
         }
-      }
-#pragma omp simd reduction(+ : check)
-      for (std::size_t q = 0; q < size; ++q) check += checks[q];
-      if constexpr (kDrift) {
-#pragma omp simd reduction(min : dx_min) reduction(max : dx_max, dyz2_max)
-        for (std::size_t q = 0; q < size; ++q) {
-          dx_min = std::min(dx_min, dxs[q]), dx_max = std::max(dx_max, dxs[q]);
-          dyz2_max = std::max(dyz2_max, dyz2s[q]);
-        }
-        std::uint8_t any_outside = 0;
-        for (std::size_t q = 0; q < size; ++q) any_outside |= outside[q];
-        escaped |= any_outside;
-      }
-      double* const out = sums_of_blocks + b0 / kBlock * kBlockSums;
-      auto sum = [size](const double* values) {
-        LaneSums lanes;
-        lanes.add(values, size);
-        return lanes.total();
       };
+      std::size_t q = 0;
+#pragma GCC unroll 1
+      for (; q + 8 <= size; q += 8) grains.template operator()<Lanes8>(q);
+      for (; q < size; ++q) grains.template operator()<double>(q);
+      double* const out = sums_of_blocks + b0 / kBlock * kBlockSums;
       for (int kick = 0; kick < kKicks; ++kick) {
-        out[kNormal0 + kick] = kAudit ? sum(wn[kick]) : 0;
-        out[kTangential0 + kick] = kAudit && kRotation ? sum(wt[kick]) : 0;
+        out[kNormal0 + kick] = kAudit ? wn[kick].total() : 0;
+        out[kTangential0 + kick] = kAudit && kRotation ? wt[kick].total() : 0;
       }
       if constexpr (kDrift)
-        out[kMomentumX] = sum(mx), out[kMomentumY] = sum(my), out[kMomentumZ] = sum(mz);
+        out[kMomentumX] = mx.total(), out[kMomentumY] = my.total(), out[kMomentumZ] = mz.total();
+    }
+    for (int l = 0; l < 8; ++l) {
+      check += checks[l];
+      dx_min = std::min(dx_min, dx_mins[l]), dx_max = std::max(dx_max, dx_maxs[l]);
+      dyz2_max = std::max(dyz2_max, dyz2_maxs[l]);
+      escaped |= outside[l] != 0;
     }
     p = Partial{{0, 0}, {0, 0}, check, 0, 0, 0, dx_min, dx_max, dyz2_max, escaped};
   };
