@@ -967,14 +967,27 @@ void Simulation::step(std::uint64_t count) {
       LaneSums wn[2], wt[2], mx, my, mz;
       // The block's loads, grain-major in Impl::loads, transposed (transpose.hpp): GCC 12 does
       // not vectorise a loop over a group of twelve strided loads.
-      alignas(64) double block_loads[kStride][kBlock];
-      transpose_rows(loads + b0 * kStride, size, block_loads);
+      constexpr bool kInRegisters = DEM_TRANSPOSE_IN_REGISTERS != 0;
+      alignas(64) double block_loads[kInRegisters ? 1 : kStride][kBlock];
+      if constexpr (!kInRegisters) transpose_rows(loads + b0 * kStride, size, block_loads);
       // Eight grains at b0 + q (T = Lanes8) or one (double): written out for eight lanes, not
       // left to the vectoriser, which unrolled the block's loops completely and spilled
       // registers (about 47 instructions a grain).
       auto grains = [&]<typename T>(std::size_t q) {
         const std::size_t i = b0 + q;
-        auto load = [&](int c) { return load_as<T>(&block_loads[c][q]); };
+        [[maybe_unused]] Lanes8 columns[kStride];
+#if DEM_TRANSPOSE_IN_REGISTERS
+        if constexpr (kIsLanes<T>)
+          transpose_eight<kStride>(loads + i * kStride, [&](int c, __m512d v) { columns[c] = v; });
+#endif
+        auto load = [&](int c) -> T {
+          if constexpr (!kInRegisters)
+            return load_as<T>(&block_loads[c][q]);
+          else if constexpr (kIsLanes<T>)
+            return columns[c];
+          else
+            return loads[i * kStride + c];
+        };
         const T im = kUniform ? splat<T>(inv_mass0) : load_as<T>(inv_mass + i);
         const T ax = h * load(L::kFx) * im, ay = h * load(L::kFy) * im, az = h * load(L::kFz) * im;
         T ux = load_as<T>(vx + i), uy = load_as<T>(vy + i), uz = load_as<T>(vz + i);

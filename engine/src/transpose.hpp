@@ -24,10 +24,13 @@ void transpose_rows_scalar(const double* from, std::size_t size, double (&to)[kW
     for (int c = 0; c < kWidth; ++c) to[c][q] = from[q * kWidth + c];
 }
 
-template <int kWidth, std::size_t kCapacity>
-void transpose_rows(const double* from, std::size_t size, double (&to)[kWidth][kCapacity]) {
-  std::size_t q = 0;
 #if defined(__AVX512F__)
+#define DEM_TRANSPOSE_IN_REGISTERS 1
+// Eight grains' rows (kWidth values each, grain-major from `rows`) into kWidth registers of
+// eight lanes: column(c, v) receives value c of the eight grains. kWidth 12 or 6.
+template <int kWidth, typename Column>
+inline void transpose_eight(const double* rows, Column&& column) {
+  static_assert(kWidth == 12 || kWidth == 6, "rows of 12 or 6 values");
   if constexpr (kWidth == 12) {
     // Three rows of eight hold two grains a, b: a's values 0-7 in the first, 8-11 in the
     // second's low half, b's 0-3 in its high half and 4-11 in the third. Pair them up
@@ -36,8 +39,6 @@ void transpose_rows(const double* from, std::size_t size, double (&to)[kWidth][k
     const __m512i pairs0 = _mm512_setr_epi64(0, 12, 1, 13, 2, 14, 3, 15);  // (P0, P1)
     const __m512i pairs1 = _mm512_setr_epi64(4, 8, 5, 9, 6, 10, 7, 11);    // (P0, P2)
     const __m512i pairs2 = _mm512_setr_epi64(0, 12, 1, 13, 2, 14, 3, 15);  // (P1, P2)
-    for (; q + 8 <= size; q += 8) {
-      const double* const rows = from + q * kWidth;
       __m512d pairs[4][3];  // [two-grain group][values 4k..4k+3]
       for (int t = 0; t < 4; ++t) {
         const __m512d p0 = _mm512_loadu_pd(rows + 24 * t);
@@ -52,13 +53,12 @@ void transpose_rows(const double* from, std::size_t size, double (&to)[kWidth][k
         const __m512d u1 = _mm512_shuffle_f64x2(pairs[0][k], pairs[1][k], 0b11101110);
         const __m512d u2 = _mm512_shuffle_f64x2(pairs[2][k], pairs[3][k], 0b01000100);
         const __m512d u3 = _mm512_shuffle_f64x2(pairs[2][k], pairs[3][k], 0b11101110);
-        _mm512_storeu_pd(&to[4 * k + 0][q], _mm512_shuffle_f64x2(u0, u2, 0b10001000));
-        _mm512_storeu_pd(&to[4 * k + 1][q], _mm512_shuffle_f64x2(u0, u2, 0b11011101));
-        _mm512_storeu_pd(&to[4 * k + 2][q], _mm512_shuffle_f64x2(u1, u3, 0b10001000));
-        _mm512_storeu_pd(&to[4 * k + 3][q], _mm512_shuffle_f64x2(u1, u3, 0b11011101));
+        column(4 * k + 0, _mm512_shuffle_f64x2(u0, u2, 0b10001000));
+        column(4 * k + 1, _mm512_shuffle_f64x2(u0, u2, 0b11011101));
+        column(4 * k + 2, _mm512_shuffle_f64x2(u1, u3, 0b10001000));
+        column(4 * k + 3, _mm512_shuffle_f64x2(u1, u3, 0b11011101));
       }
-    }
-  } else if constexpr (kWidth == 6) {
+  } else {
     // Three rows of eight hold four grains (24 values; grain k's value c at 6k + c). For each
     // pair of values (2m, 2m + 1) one register gathers the four grains' (value 2m of grains
     // 0-3, then value 2m + 1): a two-source permute from the first two rows, then the lanes
@@ -81,8 +81,6 @@ void transpose_rows(const double* from, std::size_t size, double (&to)[kWidth][k
       }
       return p;
     }();
-    for (; q + 8 <= size; q += 8) {
-      const double* const rows = from + q * kWidth;
       __m512d pairs[2][3];  // [four-grain half][values 2m, 2m + 1]
       for (int half = 0; half < 2; ++half) {
         const __m512d r0 = _mm512_loadu_pd(rows + 24 * half);
@@ -95,11 +93,22 @@ void transpose_rows(const double* from, std::size_t size, double (&to)[kWidth][k
         }
       }
       for (int m = 0; m < 3; ++m) {
-        _mm512_storeu_pd(&to[2 * m][q], _mm512_shuffle_f64x2(pairs[0][m], pairs[1][m], 0b01000100));
-        _mm512_storeu_pd(&to[2 * m + 1][q], _mm512_shuffle_f64x2(pairs[0][m], pairs[1][m], 0b11101110));
+        column(2 * m, _mm512_shuffle_f64x2(pairs[0][m], pairs[1][m], 0b01000100));
+        column(2 * m + 1, _mm512_shuffle_f64x2(pairs[0][m], pairs[1][m], 0b11101110));
       }
-    }
   }
+}
+#else
+#define DEM_TRANSPOSE_IN_REGISTERS 0
+#endif
+
+template <int kWidth, std::size_t kCapacity>
+void transpose_rows(const double* from, std::size_t size, double (&to)[kWidth][kCapacity]) {
+  std::size_t q = 0;
+#if DEM_TRANSPOSE_IN_REGISTERS
+  if constexpr (kWidth == 12 || kWidth == 6)
+    for (; q + 8 <= size; q += 8)
+      transpose_eight<kWidth>(from + q * kWidth, [&](int c, __m512d v) { _mm512_storeu_pd(&to[c][q], v); });
 #endif
   transpose_rows_scalar(from, size, to, q);
 }
