@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# bench/peers/speed_peers.sh end to end, cut short: scene a's case on a quick bed (its loose
+# layer after 0.2 time units of fall, velocities zeroed: the settled bed takes minutes, and the
+# script keeps a bed it finds), 200 steps, one repeat, dem and dem-noaudit on one and two
+# threads pinned to CPUs 0,1 with --each-cpu, and LAMMPS where `lmp` is installed. The table
+# must hold every row and ratio with numbers; an unknown code and --each-cpu with one CPU are
+# refused before anything runs.
+#   speed_peers_test.sh SPEED_PEERS_SH DEM_BENCH CASE
+set -euo pipefail
+script=$1; bench=$2; case_file=$3
+[[ $(nproc) -ge 2 ]] || { echo "one CPU: the two-thread, two-CPU runs cannot be made (skipped)"; exit 77; }
+tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+fail() { echo "FAIL: $*" >&2; [[ -f $tmp/log ]] && tail -30 "$tmp/log" >&2; exit 1; }
+
+mkdir -p "$tmp/build/bench" "$tmp/build/beds"
+ln -s "$(cd "$(dirname "$bench")" && pwd)/$(basename "$bench")" "$tmp/build/bench/dem-bench"
+
+"$bench" "$case_file" --write-settled "$tmp/build/beds/w34_h8_settled.txt" --settle-time 0.2 \
+  > "$tmp/settle.log" 2>&1 || fail "the quick bed: $(tail -3 "$tmp/settle.log")"
+# Refused (exit 64, a message naming the option); were they not, short runs on the quick bed.
+set +e
+timeout 120 bash "$script" "$tmp/build" "$tmp/out0" --steps 10 --repeat 1 --codes "dem gromacs" > "$tmp/refused1" 2>&1; rc1=$?
+timeout 120 bash "$script" "$tmp/build" "$tmp/out0" --steps 10 --repeat 1 --codes dem --threads 1 --cpus 0 --each-cpu > "$tmp/refused2" 2>&1; rc2=$?
+set -e
+[[ $rc1 -eq 64 ]] && grep -q -- "--codes" "$tmp/refused1" || fail "unknown code: exit $rc1, $(cat "$tmp/refused1")"
+[[ $rc2 -eq 64 ]] && grep -q -- "--each-cpu needs --cpus" "$tmp/refused2" || fail "--each-cpu with one CPU: exit $rc2"
+
+codes="dem dem-noaudit"
+command -v lmp > /dev/null && codes="$codes lammps"
+bash "$script" "$tmp/build" "$tmp/out" --scene a --steps 200 --repeat 1 --codes "$codes" \
+  --threads "1 2" --cpus 0,1 --each-cpu > "$tmp/log" 2>&1 || fail "speed_peers.sh exited $?"
+table=$tmp/out/speed_a.txt
+[[ -s $table ]] || fail "no table $table"
+number='[0-9]+(\.[0-9]+)?(e[+-]?[0-9]+)?'
+need() {  # a table line starting with $1 (after blanks) and then a positive number
+  grep -E -q "^ *$1 +$number" "$table" || fail "no line '$1 <number>' in the table"
+}
+need "dem +1"
+need "dem +2"
+need "dem-noaudit +1"
+need "dem@cpu2 +1"
+need "dem 2 / dem 1 thread +median"
+need "dem 2 / dem 1 thread on the slower CPU +median"
+need "dem 1 thread, second CPU / first +median"
+need "dem-noaudit / dem, 1 thread\(s\) / rank\(s\) +median"
+if [[ $codes == *lammps* ]]; then
+  need "lammps +1"
+  need "dem / lammps, 1 thread\(s\) / rank\(s\) +median"
+fi
+grep -q "200 steps" "$table" || fail "the table does not give the steps"
+echo "speed_peers.sh: table complete ($codes)"
