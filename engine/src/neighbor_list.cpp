@@ -150,15 +150,21 @@ void NeighborList::build(const GrainArrays& g) {
           if (jy >= 0 && jy < ny) cy3[ncy++] = jy;
         }
         work.cells += static_cast<std::uint64_t>(2 * ncy * ncx);
+        // The occupied neighbour cells first, without a branch per cell (in a dilute flow most
+        // are empty, and the branch was unpredictable), then their tests, in the same order.
+        std::uint32_t near[18];
+        int count = 0;
         for (int layer = 0; layer < 2; ++layer) {
-          const std::vector<std::uint32_t>& lg = grid[layer];
+          const std::uint32_t* const lg = grid[layer].data();
           for (int a = 0; a < ncy; ++a)
             for (int b = 0; b < ncx; ++b) {
               const std::uint32_t d = lg[static_cast<std::size_t>(cy3[a] * nx + cx3[b])];
-              if (d == kNoCell || (layer == 0 && d < c)) continue;  // each pair of cells once
-              test_cells(c, d);
+              near[count] = d;
+              // each pair of cells once
+              count += d != kNoCell && (layer == 1 || d >= c);
             }
         }
+        for (int k = 0; k < count; ++k) test_cells(c, near[k]);
       }
       clear(grid[0], layer_begin, layer_end);
       clear(grid[1], layer_end, next_end);
