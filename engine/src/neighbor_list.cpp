@@ -1,6 +1,7 @@
 #include "neighbor_list.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <numeric>
 
@@ -46,9 +47,20 @@ void NeighborList::build(const GrainArrays& g) {
     key_max = std::max(key_max, keys_[i]);
   }
   if (key_max < (std::uint64_t{1} << 32)) {
-    std::vector<std::uint64_t> packed(n);
+    // A stable radix sort of the packed values by their key, eight bits a pass and only the
+    // passes key_max needs (two for a few tens of thousands of cells): from index order, so
+    // equal keys stay in index order, as a sort of the packed values leaves them. Several
+    // times faster than std::sort on dilute flows, which rebuild every few dozen steps.
+    std::vector<std::uint64_t> packed(n), sorted(n);
     for (std::size_t i = 0; i < n; ++i) packed[i] = keys_[i] << 32 | i;
-    std::sort(packed.begin(), packed.end());
+    const int key_bits = std::bit_width(key_max);
+    for (int shift = 32; shift < 32 + key_bits; shift += 8) {
+      std::uint32_t start[257] = {};
+      for (std::size_t k = 0; k < n; ++k) ++start[((packed[k] >> shift) & 255) + 1];
+      for (int d = 0; d < 256; ++d) start[d + 1] += start[d];
+      for (std::size_t k = 0; k < n; ++k) sorted[start[(packed[k] >> shift) & 255]++] = packed[k];
+      packed.swap(sorted);
+    }
     for (std::size_t k = 0; k < n; ++k) order_[k] = static_cast<std::uint32_t>(packed[k]);
   } else {
     std::iota(order_.begin(), order_.end(), 0u);
