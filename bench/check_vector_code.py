@@ -12,7 +12,9 @@ registers. On an AVX-512 build (any zmm in the engine's force loop), it requires
     694-1,662 with the energy audit off; 5-27 when the loop had fallen back to scalar, 89-91
     with it forced scalar, `omp simd safelen(1)`: the loads' transposition's intrinsics; since
     the twelfth session the pass is written for eight lanes (Lanes8) and no longer unrolled
-    over its block: 140-231 of 540-790 instructions);
+    over its block: 140-231 of 540-790 instructions, 160-303 with the loads' transposition
+    into the lanes' registers; a fallback to narrower registers would leave the
+    transposition's 24-48);
   - every force evaluation's pair loop (the largest lambda of each compute_forces_impl): at
     least --force-min (117-183: the contact law's lanes);
   - the contact test's AVX-512 form (find_contacts_avx512): present, at least --test-min.
