@@ -49,8 +49,9 @@ void NeighborList::build(const GrainArrays& g) {
   if (key_max < (std::uint64_t{1} << 32)) {
     // A stable radix sort of the packed values by their key, eight bits a pass and only the
     // passes key_max needs (two for a few tens of thousands of cells): from index order, so
-    // equal keys stay in index order, as a sort of the packed values leaves them. Several
-    // times faster than std::sort on dilute flows, which rebuild every few dozen steps.
+    // equal keys stay in index order, as a sort of the packed values leaves them. std::sort
+    // of the packed values took 6 % of a dilute flow's time (scene c rebuilds every 20 to 40
+    // steps); this sort made the whole run 1.08x faster (docs/performance.md).
     std::vector<std::uint64_t> packed(n), sorted(n);
     for (std::size_t i = 0; i < n; ++i) packed[i] = keys_[i] << 32 | i;
     const int key_bits = std::bit_width(key_max);

@@ -76,6 +76,15 @@ struct LoadLayout {
   static constexpr int kFrictionless = kAudit ? 6 : 3;
 };
 constexpr int load_stride(bool audit) { return audit ? LoadLayout<true>::kStride : LoadLayout<false>::kStride; }
+// Where a force evaluation starts a grain's sums: its weight (mg), zeros after it.
+template <bool kAudit>
+inline void start_loads(double* row, double mass, const Vec3& gravity) {
+  using L = LoadLayout<kAudit>;
+  for (int c = 0; c < L::kStride; ++c) row[c] = 0.0;
+  row[L::kFx] = mass * gravity.x();
+  row[L::kFy] = mass * gravity.y();
+  row[L::kFz] = mass * gravity.z();
+}
 
 struct Simulation::Impl {
   explicit Impl(const Scene& scene)
@@ -120,6 +129,12 @@ struct Simulation::Impl {
   // one or two cache lines, and the pair loop's additions to grain j cost a few vector operations.
   std::vector<double> loads;
   int stride = LoadLayout<true>::kStride;
+  // The loads hold each grain's weight (and zeros), the start of the next evaluation's sums:
+  // a kick pass that does not end a step() call writes them back as soon as it has read a
+  // block's forces, while its rows are in the caches, instead of the evaluation's own pass over
+  // them. Cleared by whatever else writes or moves the loads (an evaluation, a reordering of the
+  // grains, a checkpoint's restore).
+  bool loads_are_weights = false;
   double spring_energy = 0;  // (1/2) k_t |xi|^2 over all contacts, at the last evaluation
   // All the tangential losses, measured; dissipated.tangential_damping sums the contacts'
   // estimates of the damping part, and sliding is the rest.
@@ -346,6 +361,7 @@ void Simulation::carry_springs(std::span<const std::uint32_t> old_off,
 Simulation::PairSprings Simulation::reorder_grains() {
   GrainArrays& g = grains_;
   Impl& m = *impl_;
+  m.loads_are_weights = false;  // the loads stay where they are, the grains move
   const std::size_t n = g.size();
   double r_max = 0;
   for (double r : g.radius) r_max = std::max(r_max, r);
@@ -415,6 +431,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
   const bool clip_wall = scene_.grain_wall.clip_attractive_normal;
   if (m.partitioned_build != m.neighbors.builds()) m.partition(n, offsets, partners);
   const unsigned threads = m.threads;
+  const bool loads_are_weights = m.loads_are_weights;
+  m.loads_are_weights = false;  // the sums below overwrite them (step() says when kicks left weights)
   const double* const radius = g.radius.data();
   double* const loads = m.loads.data();
   constexpr bool kGrainHistory = kGrainFriction && GrainLaw == TangentialLaw::kHistory;
@@ -504,14 +522,10 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
 
   auto body = [&](unsigned t) {
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
-    // Each grain's loads start from its weight (and zeros), in one pass.
-    for (std::uint32_t i = first; i < end; ++i) {
-      double* const load = loads + std::size_t{i} * kStride;
-      for (int c = 0; c < kStride; ++c) load[c] = 0.0;
-      load[L::kFx] = g.mass[i] * gravity.x();
-      load[L::kFy] = g.mass[i] * gravity.y();
-      load[L::kFz] = g.mass[i] * gravity.z();
-    }
+    // Each grain's loads start from its weight (and zeros), in one pass, unless the kicks
+    // already left them so.
+    if (!loads_are_weights)
+      for (std::uint32_t i = first; i < end; ++i) start_loads<kAudit>(loads + std::size_t{i} * kStride, g.mass[i], gravity);
     Impl::Spill& spill = m.spills[t];
     spill.clear();
     Impl::Sums sums;
@@ -947,8 +961,15 @@ void Simulation::step(std::uint64_t count) {
     const double* const inv_inertia = g.inv_inertia.data();
     const double mass0 = kUniform ? mass[0] : 0.0, inv_mass0 = kUniform ? inv_mass[0] : 0.0,
                  inv_inertia0 = kUniform ? inv_inertia[0] : 0.0;
-    const double* const loads = m.loads.data();
+    double* const loads = m.loads.data();
     const double* const x_built = m.neighbors.x_at_build().data();
+    // A pass that drifts is followed by a force evaluation: once a grain's loads are read, they
+    // are set to what that evaluation starts its sums from (Impl::loads_are_weights), while the
+    // row is in the caches: the evaluation's own start, bit for bit.
+    auto to_weights = [&](std::size_t from, std::size_t count) {
+      for (std::size_t k = from; k < from + count; ++k)
+        start_loads<kAudit>(loads + k * kStride, kUniform ? mass0 : mass[k], gravity);
+    };
     const double* const y_built = m.neighbors.y_at_build().data();
     const double* const z_built = m.neighbors.z_at_build().data();
     const double h = half, step_dt = dt, period = length, gap = width, half_period = 0.5 * length;
@@ -969,7 +990,10 @@ void Simulation::step(std::uint64_t count) {
       // not vectorise a loop over a group of twelve strided loads.
       constexpr bool kInRegisters = DEM_TRANSPOSE_IN_REGISTERS != 0;
       alignas(64) double block_loads[kInRegisters ? 1 : kStride][kBlock];
-      if constexpr (!kInRegisters) transpose_rows(loads + b0 * kStride, size, block_loads);
+      if constexpr (!kInRegisters) {
+        transpose_rows(loads + b0 * kStride, size, block_loads);
+        if constexpr (kDrift) to_weights(b0, size);
+      }
       // Eight grains at b0 + q (T = Lanes8) or one (double): written out for eight lanes, not
       // left to the vectoriser, which unrolled the block's loops completely and spilled
       // registers (about 47 instructions a grain).
@@ -1055,6 +1079,7 @@ void Simulation::step(std::uint64_t count) {
             dyz2_maxs[l] = std::max(dyz2_maxs[l], dyz2);
           }
         }
+        if constexpr (kDrift && kInRegisters) to_weights(i, kIsLanes<T> ? 8 : 1);
       };
       std::size_t q = 0;
 #pragma GCC unroll 1
@@ -1170,6 +1195,7 @@ void Simulation::step(std::uint64_t count) {
   if (count == 0) return;
   // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
   Partial moved = pass.template operator()<1, true>();
+  m.loads_are_weights = true;
   double rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
   // The next list's skin (Scene::neighbor_skin_min), from how far grains have moved over the
   // list's life (`moved2`, the squared bound the rebuild test takes, D^2).
@@ -1244,6 +1270,7 @@ void Simulation::step(std::uint64_t count) {
       moved = last ? pass.template operator()<1, false>() : pass.template operator()<2, true>();
     else
       moved = last ? totals.template operator()<1, false>() : totals.template operator()<2, true>();
+    m.loads_are_weights = !last;  // the kicks of a pass that drifts left the weights
     if (!std::isfinite(moved.check)) report_escape();
   }
 }
