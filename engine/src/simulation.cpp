@@ -525,7 +525,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     // Each grain's loads start from its weight (and zeros), in one pass, unless the kicks
     // already left them so.
     if (!loads_are_weights)
-      for (std::uint32_t i = first; i < end; ++i) start_loads<kAudit>(loads + std::size_t{i} * kStride, g.mass[i], gravity);
+      for (std::uint32_t i = first; i < end; ++i)
+        start_loads<kAudit>(loads + std::size_t{i} * kStride, g.mass[i], gravity);
     Impl::Spill& spill = m.spills[t];
     spill.clear();
     Impl::Sums sums;
@@ -963,6 +964,8 @@ void Simulation::step(std::uint64_t count) {
                  inv_inertia0 = kUniform ? inv_inertia[0] : 0.0;
     double* const loads = m.loads.data();
     const double* const x_built = m.neighbors.x_at_build().data();
+    const double* const y_built = m.neighbors.y_at_build().data();
+    const double* const z_built = m.neighbors.z_at_build().data();
     // A pass that drifts is followed by a force evaluation: once a grain's loads are read, they
     // are set to what that evaluation starts its sums from (Impl::loads_are_weights), while the
     // row is in the caches: the evaluation's own start, bit for bit.
@@ -970,8 +973,6 @@ void Simulation::step(std::uint64_t count) {
       for (std::size_t k = from; k < from + count; ++k)
         start_loads<kAudit>(loads + k * kStride, kUniform ? mass0 : mass[k], gravity);
     };
-    const double* const y_built = m.neighbors.y_at_build().data();
-    const double* const z_built = m.neighbors.z_at_build().data();
     const double h = half, step_dt = dt, period = length, gap = width, half_period = 0.5 * length;
     const bool has_base = base, has_sides = side_walls;
     double* const sums_of_blocks = block_sums.data();
@@ -1631,6 +1632,7 @@ void Simulation::restore(const SimulationState& s) {
   const auto slots = load_slots(s, scene_.energy_audit);
   for (std::size_t c = 0; c < slots.size(); ++c)
     for (std::size_t i = 0; i < n; ++i) m.loads[i * m.stride + c] = (*slots[c])[i];
+  m.loads_are_weights = false;  // the forces the saved run kicks with next
 
   // The list of the run that saved the state, rebuilt from the positions it was built from.
   GrainArrays at_build = g;
