@@ -18,6 +18,7 @@
 #include "dem/contact_law.hpp"
 #include "find_contacts.hpp"
 #include "initial_packing.hpp"
+#include "lanes.hpp"
 #include "neighbor_list.hpp"
 #include "periodic.hpp"
 #include "transpose.hpp"
@@ -130,9 +131,9 @@ struct Simulation::Impl {
   std::vector<double> loads;
   int stride = LoadLayout<true>::kStride;
   // The loads hold each grain's weight (and zeros), the start of the next evaluation's sums:
-  // a kick pass that does not end a step() call writes them back as soon as it has read a
-  // block's forces, while its rows are in the caches, instead of the evaluation's own pass over
-  // them. Cleared by whatever else writes or moves the loads (an evaluation, a reordering of the
+  // a kick pass that drifts (every pass but a step() call's last) writes them back as soon as
+  // it has read a block's forces, while its rows are in the caches, instead of the
+  // evaluation's own pass over them. Cleared by whatever else writes or moves the loads (an evaluation, a reordering of the
   // grains, a checkpoint's restore).
   bool loads_are_weights = false;
   double spring_energy = 0;  // (1/2) k_t |xi|^2 over all contacts, at the last evaluation
@@ -804,53 +805,6 @@ void Simulation::compute_forces(bool advance, AfterForces&& after_forces) {
 
 namespace {
 
-// Eight grains' values in one vector (GCC/clang vector extensions: AVX-512 registers, or two
-// to four narrower ones on other builds), and the helpers the kick/drift pass writes its
-// arithmetic with once, for eight grains or for one (T = Lanes8 or double, the lanes doing
-// exactly the scalar operations: the same bits either way).
-typedef double Lanes8 __attribute__((vector_size(64)));
-typedef std::int64_t Mask8 __attribute__((vector_size(64)));
-template <typename T>
-constexpr bool kIsLanes = std::is_same_v<T, Lanes8>;
-template <typename T>
-inline T load_as(const double* at) {
-  if constexpr (kIsLanes<T>) {
-    T v;
-    std::memcpy(&v, at, sizeof v);
-    return v;
-  } else {
-    return *at;
-  }
-}
-template <typename T>
-inline void store_as(double* at, T v) {
-  if constexpr (kIsLanes<T>)
-    std::memcpy(at, &v, sizeof v);
-  else
-    *at = v;
-}
-template <typename T>
-inline T splat(double v) {
-  if constexpr (kIsLanes<T>)
-    return T{v, v, v, v, v, v, v, v};
-  else
-    return v;
-}
-// m ? a : b, lane by lane (m a comparison's result: all bits set where true).
-template <typename M, typename T>
-inline T select(M m, T a, T b) {
-  if constexpr (kIsLanes<T>)
-    return reinterpret_cast<T>((reinterpret_cast<Mask8>(a) & m) | (reinterpret_cast<Mask8>(b) & ~m));
-  else
-    return m ? a : b;
-}
-template <typename T>
-inline auto finite(T v) {
-  if constexpr (kIsLanes<T>)
-    return (v - v) == Lanes8{};  // inf - inf and NaN - NaN are NaN
-  else
-    return std::isfinite(v);
-}
 // A sum in eight lanes, each adding the values at the same index mod 8 in index order, then
 // the lanes in order: vectorised or not, the result is the same, and it depends only on the
 // values and their order. add(v, q) adds eight values at q (a multiple of 8) or one.
@@ -973,7 +927,7 @@ void Simulation::step(std::uint64_t count) {
       for (std::size_t k = from; k < from + count; ++k)
         start_loads<kAudit>(loads + k * kStride, kUniform ? mass0 : mass[k], gravity);
     };
-    const double h = half, step_dt = dt, period = length, gap = width, half_period = 0.5 * length;
+    const double h = half, step_dt = dt, period = length, gap = width;
     const bool has_base = base, has_sides = side_walls;
     double* const sums_of_blocks = block_sums.data();
     double check = 0, dx_min = std::numeric_limits<double>::infinity(),
@@ -1054,8 +1008,7 @@ void Simulation::step(std::uint64_t count) {
         store_as(vx + i, ux), store_as(vy + i, uy), store_as(vz + i, uz);
         if constexpr (kRotation) store_as(wx + i, sx), store_as(wy + i, sy), store_as(wz + i, sz);
         if constexpr (kDrift) {
-          T xn = load_as<T>(x + i) + step_dt * ux;
-          xn = select(xn >= period, xn - period, select(xn < 0.0, xn + period, xn));  // wrap_into_period
+          const T xn = wrap_into_period(load_as<T>(x + i) + step_dt * ux, period);
           const T yn = load_as<T>(y + i) + step_dt * uy, zn = load_as<T>(z + i) + step_dt * uz;
           store_as(x + i, xn), store_as(y + i, yn), store_as(z + i, zn);
           const T mi = kUniform ? splat<T>(mass0) : load_as<T>(mass + i);
@@ -1064,9 +1017,7 @@ void Simulation::step(std::uint64_t count) {
           auto inside = (xn >= 0.0) & (xn < period) & finite(yn + zn);
           if (has_sides) inside = inside & (yn >= 0.0) & (yn <= gap);
           if (has_base) inside = inside & (zn >= 0.0);
-          T dx = xn - load_as<T>(x_built + i);
-          dx = dx + select(dx > half_period, splat<T>(-period),
-                           select(dx < -half_period, splat<T>(period), T{}));  // nearest_image
+          const T dx = nearest_image(xn - load_as<T>(x_built + i), period);
           const T dy = yn - load_as<T>(y_built + i), dz = zn - load_as<T>(z_built + i);
           const T dyz2 = dy * dy + dz * dz;
           if constexpr (kIsLanes<T>) {

@@ -29,7 +29,7 @@ add_test(NAME speed_peers_table_takes_the_slower_cpu
 set_tests_properties(speed_peers_table_takes_the_slower_cpu PROPERTIES LABELS unit TIMEOUT 60)
 
 # bench/peers/speed_peers.sh end to end, cut short (a quick bed, 200 steps, one repeat; LAMMPS
-# where it is installed): the whole table, and the refusals. Needs two CPUs. About ten seconds.
+# where it is installed): the whole table, and the refusals. Needs two CPUs. About five seconds.
 add_test(NAME speed_peers_runs_end_to_end
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/speed_peers_test.sh
                  ${PROJECT_SOURCE_DIR}/bench/peers/speed_peers.sh $<TARGET_FILE:dem-bench>

@@ -2,20 +2,25 @@
 # dem-bench --write-final: the state at the end, one grain a line at full precision, is what two
 # builds are compared by (docs/performance.md). It must hold every grain, read back as a start
 # state, not depend on how the steps were grouped (300 steps against 100 of warm-up and 200
-# timed: the same state bit for bit), and a path that cannot be written must fail naming it,
-# the measurement still printed.
+# timed: the same state and energy audit bit for bit), and a path that cannot be written must
+# fail naming it, the measurement still printed.
 set -euo pipefail
 bench=$1 case=$2
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 data() { grep -v '^#' "$1"; }
 
-"$bench" "$case" --steps 300 --write-final "$work/a.txt" > /dev/null
-"$bench" "$case" --warmup 100 --steps 200 --write-final "$work/b.txt" > /dev/null
+"$bench" "$case" --steps 300 --write-final "$work/a.txt" > "$work/a.out"
+"$bench" "$case" --warmup 100 --steps 200 --write-final "$work/b.txt" > "$work/b.out"
 grains=$("$bench" "$case" --steps 1 --json | /usr/bin/python3 -c 'import json,sys; print(json.load(sys.stdin)["grains"])')
 lines=$(data "$work/a.txt" | wc -l)
 [[ $lines == "$grains" ]] || { echo "FAIL: $lines grain lines, $grains grains"; exit 1; }
 cmp <(data "$work/a.txt") <(data "$work/b.txt") || { echo "FAIL: 300 steps and 100 + 200 differ"; exit 1; }
+# The energy audit's values at the end, printed at full precision, alike too (the audit does
+# not depend on how steps are grouped into calls).
+audit() { grep '^energy audit at end: residual [-0-9.e+]*, gravity work' "$1"; }
+audit "$work/a.out" > /dev/null || { echo "FAIL: no energy audit line"; cat "$work/a.out"; exit 1; }
+[[ $(audit "$work/a.out") == "$(audit "$work/b.out")" ]] || { echo "FAIL: the audit of 300 steps and of 100 + 200 differ"; exit 1; }
 # The state moved: not the start state written back.
 "$bench" "$case" --steps 0 --write-final "$work/start.txt" > /dev/null
 if cmp -s <(data "$work/a.txt") <(data "$work/start.txt"); then echo "FAIL: the state did not move"; exit 1; fi
