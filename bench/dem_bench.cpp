@@ -181,11 +181,39 @@ int main(int argc, char** argv) {
     dem::Simulation sim(scene);
     if (warmup) sim.step(warmup);
     const std::uint64_t rebuilds_before = sim.neighbor_rebuilds();
+    const auto phases_before = sim.thread_phase_times();
     const auto t0 = std::chrono::steady_clock::now();
     const double cpu0 = cpu_seconds();
     sim.step(steps);
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // Where each of several threads' time went over the timed steps
+    // (Simulation::thread_phase_times): rows, waiting for the others' rows, spills and walls,
+    // waiting, kicks, waiting for the end.
+    const auto phases_after = sim.thread_phase_times();
+    std::vector<std::vector<double>> phases;
+    for (std::size_t t = 0; t < phases_after.size(); ++t) {
+      const dem::Simulation::ThreadPhaseTimes& a = phases_after[t];
+      const dem::Simulation::ThreadPhaseTimes b =
+          t < phases_before.size() ? phases_before[t] : dem::Simulation::ThreadPhaseTimes{};
+      phases.push_back({a.rows - b.rows, a.wait_rows - b.wait_rows, a.walls - b.walls,
+                        a.wait_walls - b.wait_walls, a.kicks - b.kicks, a.wait_end - b.wait_end});
+    }
+    auto phases_json = [&] {
+      std::ostringstream out;
+      out << "[";
+      for (std::size_t t = 0; t < phases.size(); ++t) {
+        const std::vector<double>& p = phases[t];
+        char line[256];
+        std::snprintf(line, sizeof line,
+                      "%s{\"rows\": %.6g, \"wait_rows\": %.6g, \"walls\": %.6g, \"wait_walls\": %.6g, "
+                      "\"kicks\": %.6g, \"wait_end\": %.6g}",
+                      t ? ", " : "", p[0], p[1], p[2], p[3], p[4], p[5]);
+        out << line;
+      }
+      out << "]";
+      return out.str();
+    };
     // CPU time of all threads: on a shared, oversubscribed machine the wall time counts the
     // time slices other processes took, the CPU time does not (for one thread it is the
     // measure to compare; for several, wall / cpu shows how much they waited).
@@ -209,11 +237,12 @@ int main(int argc, char** argv) {
           "\"threads\": %u, \"wall_seconds\": %.6g, \"cpu_seconds\": %.6g, \"rebuilds\": %llu, "
           "\"contacts_per_grain\": %.6g, \"peak_rss_bytes\": %llu, \"state_bytes_per_grain\": "
           "%.6g, \"energy_audit\": %s, \"simd\": \"%s\", \"omp_wait_policy\": \"%s\", "
-          "\"command\": \"%s\"}\n",
+          "\"thread_phase_seconds\": %s, \"command\": \"%s\"}\n",
           throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
           wall, cpu, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
           static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
-          scene.energy_audit ? "true" : "false", DEM_BENCH_SIMD, wait_policy.c_str(), json_escape(command).c_str());
+          scene.energy_audit ? "true" : "false", DEM_BENCH_SIMD, wait_policy.c_str(), phases_json().c_str(),
+          json_escape(command).c_str());
     } else {
       std::printf("command:             %s\n", command.c_str());
       std::printf("simd:                %s\n", DEM_BENCH_SIMD);
@@ -231,6 +260,12 @@ int main(int argc, char** argv) {
       std::printf("state bytes/grain:   %.1f (grain state + neighbour data + history)\n",
                   static_cast<double>(state_bytes) / grains);
       std::printf("peak RSS:            %.1f MiB\n", static_cast<double>(rss) / (1 << 20));
+      for (std::size_t t = 0; phases.size() > 1 && t < phases.size(); ++t) {  // one thread is not timed
+        const std::vector<double>& p = phases[t];
+        std::printf("thread %zu phases:     rows %.4f, waiting %.4f, spills+walls %.4f, waiting %.4f, "
+                    "kicks %.4f, waiting for the end %.4f (s)\n",
+                    t, p[0], p[1], p[2], p[3], p[4], p[5]);
+      }
       if (scene.energy_audit) {
         // At full precision: builds that should compute alike are compared on these too.
         const dem::EnergyAudit e = sim.energy();

@@ -178,6 +178,11 @@ struct Simulation::Impl {
     std::uint32_t deepest_i = 0, deepest_j = 0;
   };
   unsigned threads = 1;
+  struct alignas(64) PhaseClock {  // a cache line per thread
+    ThreadPhaseTimes times;
+    std::chrono::steady_clock::time_point end;  // of the thread's kicks, in the last evaluation
+  };
+  std::vector<PhaseClock> phase_clocks;  // per thread (thread_phase_times())
   std::vector<std::uint32_t> rows;
   std::vector<Spill> spills;
   std::vector<Sums> sums;
@@ -294,6 +299,12 @@ NeighborBuildWork Simulation::neighbor_build_work() const { return impl_->neighb
 std::span<const std::uint32_t> Simulation::grain_ids() const { return impl_->ids; }
 std::size_t Simulation::place_of(std::uint32_t id) const { return impl_->places.at(id); }
 std::size_t Simulation::contact_count() const { return impl_->contacts; }
+
+std::vector<Simulation::ThreadPhaseTimes> Simulation::thread_phase_times() const {
+  std::vector<ThreadPhaseTimes> out;
+  for (const Impl::PhaseClock& clock : impl_->phase_clocks) out.push_back(clock.times);
+  return out;
+}
 
 std::size_t Simulation::state_bytes() const {
   const GrainArrays& g = grains_;
@@ -723,20 +734,40 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     }
   };
 
+  // Each phase timed per thread (a few clock reads a step) when there are several:
+  // thread_phase_times().
+  using Clock = std::chrono::steady_clock;
+  if (m.phase_clocks.size() != threads) m.phase_clocks.assign(threads, {});
+  auto seconds = [](Clock::time_point from, Clock::time_point to) {
+    return std::chrono::duration<double>(to - from).count();
+  };
   if (threads > 1) {
 #ifdef _OPENMP
 #pragma omp parallel num_threads(threads)
     {
       const unsigned t = static_cast<unsigned>(omp_get_thread_num());
+      Impl::PhaseClock& clock = m.phase_clocks[t];
+      const Clock::time_point start = Clock::now();
       body(t);
+      const Clock::time_point rows_done = Clock::now();
 #pragma omp barrier
+      const Clock::time_point walls_start = Clock::now();
       gather(t);
       walls(t);
+      const Clock::time_point walls_done = Clock::now();
 #pragma omp barrier
+      const Clock::time_point kicks_start = Clock::now();
       after_forces(t);
+      clock.end = Clock::now();
+      ThreadPhaseTimes& times = clock.times;
+      times.rows += seconds(start, rows_done), times.wait_rows += seconds(rows_done, walls_start);
+      times.walls += seconds(walls_start, walls_done), times.wait_walls += seconds(walls_done, kicks_start);
+      times.kicks += seconds(kicks_start, clock.end);
     }
 #endif
-  } else {
+    const Clock::time_point region_done = Clock::now();
+    for (Impl::PhaseClock& clock : m.phase_clocks) clock.times.wait_end += seconds(clock.end, region_done);
+  } else {  // not timed: one thread does not wait, and perf shows its phases
     body(0);
     walls(0);
     after_forces(0u);

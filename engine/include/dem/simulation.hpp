@@ -105,6 +105,18 @@ class Simulation {
   // Bytes held by the state of the grains, the neighbour list and the contact history
   // (capacities, scratch included): the memory a run needs per grain, whatever grains do.
   std::size_t state_bytes() const;
+  // Seconds each thread of the force evaluations has spent in each phase since construction
+  // (steady clock), for benchmarks (bench/dem-bench): where several threads wait on each other.
+  // Not part of the results. One thread: zeros (not timed; it never waits).
+  struct ThreadPhaseTimes {
+    double rows = 0;        // its force rows (contact test, law, sums into the grains)
+    double wait_rows = 0;   // waiting for every thread's rows (their spills)
+    double walls = 0;       // the spills onto its grains, then its grains' wall contacts
+    double wait_walls = 0;  // waiting for every thread's walls (the forces final)
+    double kicks = 0;       // the kicks and drift of its grains
+    double wait_end = 0;    // waiting for the last thread to finish its kicks
+  };
+  std::vector<ThreadPhaseTimes> thread_phase_times() const;
 
   // The current state as a start state (positions, velocities, spins, diameters), in the
   // start state's order.

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# dem-bench's time per phase of each thread (thread_phase_seconds, Simulation::thread_phase_times):
+# one entry a thread (one thread is not timed: zeros); the phases of each of two threads add up
+# to the time of the parallel regions, so every thread's sum is the same (within the fork's
+# latency: 4 % and a millisecond allowed; a phase left out shows when it is more) and no more
+# than the timed steps' wall time. A few seconds.
+set -euo pipefail
+bench=$1 case=$2
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+check() {  # THREADS
+  timeout 120 "$bench" "$case" --steps 1000 --threads "$1" --json > "$work/out.json"
+  /usr/bin/python3 - "$work/out.json" "$1" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1])); threads = int(sys.argv[2])
+phases = d["thread_phase_seconds"]
+keys = ["rows", "wait_rows", "walls", "wait_walls", "kicks", "wait_end"]
+assert len(phases) == threads, f"{len(phases)} entries for {threads} threads"
+for p in phases:
+    assert sorted(p) == sorted(keys), p
+    assert all(p[k] >= 0 for k in keys), p
+totals = [sum(p[k] for k in keys) for p in phases]
+wall = d["wall_seconds"]
+if threads == 1:
+    assert totals == [0], phases
+else:
+    for total in totals:
+        assert total <= wall * 1.001 + 1e-4, f"phases {total} s > wall {wall} s"
+        assert total > 0.2 * wall, f"phases {total} s of a {wall} s run"
+    assert max(totals) - min(totals) <= 0.04 * max(totals) + 0.001, f"threads' totals {totals}"
+print(f"{threads} thread(s): totals {totals}, wall {wall}")
+PY
+}
+check 1
+if [[ $(nproc) -ge 2 ]]; then check 2; fi
