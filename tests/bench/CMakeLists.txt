@@ -37,8 +37,8 @@ add_test(NAME speed_peers_runs_end_to_end
 set_tests_properties(speed_peers_runs_end_to_end PROPERTIES LABELS integration TIMEOUT 300 SKIP_RETURN_CODE 77)
 
 # dem-bench's time per phase of each thread (Simulation::thread_phase_times), what two-thread
-# work is judged by (docs/performance.md): the phases of each thread add up to the same time,
-# one thread never waits. A few seconds.
+# work is judged by (docs/performance.md): the phases of each of two threads add up to the
+# same time, within the wall time; one thread is not timed (zeros). A few seconds.
 add_test(NAME dem_bench_times_each_thread_s_phases
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/phase_times_test.sh $<TARGET_FILE:dem-bench>
                  ${PROJECT_SOURCE_DIR}/examples/study/w34_h8_theta30.toml)
