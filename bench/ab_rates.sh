@@ -2,31 +2,36 @@
 # ab_rates.sh: two builds (or two cases) of dem-bench alternating on one CPU, the ratio of their
 # CPU-time rates (grain-steps per CPU second) per round and its median. On a shared, noisy
 # host a change is judged by this same-run ratio, not by rates measured at different times
-# (docs/performance.md).
+# (docs/performance.md). With --threads T > 1, on the CPUs --cpu lists (e.g. 0,1): the
+# wall-clock rates (the threads' CPU time counts their waits).
 #
-#   bench/ab_rates.sh --state FILE [--steps N] [--rounds R] [--cpu C] B_BUILD B_CASE A_BUILD A_CASE
+#   bench/ab_rates.sh --state FILE [--steps N] [--rounds R] [--cpu C] [--threads T]
+#                     B_BUILD B_CASE A_BUILD A_CASE
 #
 # prints one line per round (A's rate, B's rate, B/A) and then "median B/A ... min ... max".
 set -euo pipefail
-usage() { sed -n '2,9p' "$0" >&2; exit 64; }
-state="" steps=2000 rounds=8 cpu=0
+usage() { sed -n '2,11p' "$0" >&2; exit 64; }
+state="" steps=2000 rounds=8 cpu=0 threads=1
 while [[ $# -gt 0 && $1 == --* ]]; do
   case $1 in
     --state) state=$2; shift 2 ;;
     --steps) steps=$2; shift 2 ;;
     --rounds) rounds=$2; shift 2 ;;
     --cpu) cpu=$2; shift 2 ;;
+    --threads) threads=$2; shift 2 ;;
     *) usage ;;
   esac
 done
-[[ $# -eq 4 && -n $state ]] || usage
+[[ $# -eq 4 && -n $state && $threads =~ ^[1-9][0-9]*$ ]] || usage
 b_build=$1 b_case=$2 a_build=$3 a_case=$4
 for bench in "$a_build/bench/dem-bench" "$b_build/bench/dem-bench"; do
   [[ -x $bench ]] || { echo "ab_rates.sh: no dem-bench at $bench" >&2; exit 66; }
 done
+seconds=cpu_seconds
+[[ $threads == 1 ]] || seconds=wall_seconds
 rate() {
-  taskset -c "$cpu" "$1/bench/dem-bench" "$2" --positions "$state" --steps "$steps" --threads 1 --json |
-    /usr/bin/python3 -c 'import json, sys; d = json.load(sys.stdin); print(d["grains"] * d["steps"] / d["cpu_seconds"])'
+  taskset -c "$cpu" "$1/bench/dem-bench" "$2" --positions "$state" --steps "$steps" --threads "$threads" --json |
+    /usr/bin/python3 -c 'import json, sys; d = json.load(sys.stdin); print(d["grains"] * d["steps"] / d[sys.argv[1]])' "$seconds"
 }
 ratios=()
 for r in $(seq "$rounds"); do

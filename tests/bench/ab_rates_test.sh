@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # bench/ab_rates.sh, the same-run comparison of two builds: with one build on both sides it
 # must print a line per round with both rates and their ratio, and a median line whose value
-# lies between the rounds' extremes; a build without dem-bench must be refused (exit 66)
-# naming the path. Rates of a tiny case on a shared host are noise: no ratio is asserted.
+# lies between the rounds' extremes, on one thread and (with two CPUs) on two; a build without
+# dem-bench must be refused (exit 66) naming the path, a thread count of 0 refused (64). Rates
+# of a tiny case on a shared host are noise: no ratio is asserted.
 set -euo pipefail
 script=$1 build=$2 case=$3 state=$4
-out=$("$script" --state "$state" --steps 50 --rounds 3 "$build" "$case" "$build" "$case")
-echo "$out"
-rounds=$(grep -c '^round [0-9]* A [0-9.e+]* B [0-9.e+]* B/A [0-9.]*$' <<< "$out")
-[[ $rounds == 3 ]] || { echo "FAIL: $rounds round lines"; exit 1; }
-/usr/bin/python3 - "$out" <<'PY'
+check_form() {  # ab_rates.sh's output
+  local out=$1 rounds
+  rounds=$(grep -c '^round [0-9]* A [0-9.e+]* B [0-9.e+]* B/A [0-9.]*$' <<< "$out" || true)
+  [[ $rounds == 3 ]] || { echo "FAIL: $rounds round lines"; exit 1; }
+  /usr/bin/python3 - "$out" <<'PY'
 import sys
 lines = sys.argv[1].splitlines()
 ratios = [float(l.split()[-1]) for l in lines if l.startswith("round")]
@@ -19,6 +20,20 @@ median, low, high = float(last[2]), float(last[6]), float(last[8])
 assert low == min(ratios) and high == max(ratios), (low, high, ratios)
 assert low <= median <= high and median > 0, (median, low, high)
 PY
+}
+out=$("$script" --state "$state" --steps 50 --rounds 3 "$build" "$case" "$build" "$case")
+echo "$out"
+check_form "$out"
+if [[ $(nproc) -ge 2 ]]; then
+  out=$("$script" --state "$state" --steps 50 --rounds 3 --cpu 0,1 --threads 2 "$build" "$case" "$build" "$case")
+  echo "$out"
+  check_form "$out"
+fi
+set +e
+"$script" --state "$state" --steps 50 --rounds 1 --threads 0 "$build" "$case" "$build" "$case" 2> /dev/null
+rc=$?
+set -e
+[[ $rc == 64 ]] || { echo "FAIL: --threads 0: rc $rc"; exit 1; }
 set +e
 err=$("$script" --state "$state" --steps 50 --rounds 1 /no/such/build "$case" "$build" "$case" 2>&1)
 rc=$?
