@@ -23,6 +23,9 @@ while [[ $# -gt 0 && $1 == --* ]]; do
   esac
 done
 [[ $# -eq 4 && -n $state && $threads =~ ^[1-9][0-9]*$ ]] || usage
+# Several threads pinned to one CPU would measure their time slicing, not the engine.
+[[ $threads == 1 || $cpu == *[,-]* ]] ||
+  { echo "ab_rates.sh: --threads $threads needs --cpu listing several CPUs (e.g. --cpu 0,1), not '$cpu'" >&2; exit 64; }
 b_build=$1 b_case=$2 a_build=$3 a_case=$4
 for bench in "$a_build/bench/dem-bench" "$b_build/bench/dem-bench"; do
   [[ -x $bench ]] || { echo "ab_rates.sh: no dem-bench at $bench" >&2; exit 66; }

@@ -190,25 +190,23 @@ int main(int argc, char** argv) {
     // Where each of several threads' time went over the timed steps
     // (Simulation::thread_phase_times): rows, waiting for the others' rows, spills and walls,
     // waiting, kicks, waiting for the end.
-    const auto phases_after = sim.thread_phase_times();
-    std::vector<std::vector<double>> phases;
-    for (std::size_t t = 0; t < phases_after.size(); ++t) {
-      const dem::Simulation::ThreadPhaseTimes& a = phases_after[t];
-      const dem::Simulation::ThreadPhaseTimes b =
-          t < phases_before.size() ? phases_before[t] : dem::Simulation::ThreadPhaseTimes{};
-      phases.push_back({a.rows - b.rows, a.wait_rows - b.wait_rows, a.walls - b.walls,
-                        a.wait_walls - b.wait_walls, a.kicks - b.kicks, a.wait_end - b.wait_end});
+    std::vector<dem::Simulation::ThreadPhaseTimes> phases = sim.thread_phase_times();
+    for (std::size_t t = 0; t < phases.size() && t < phases_before.size(); ++t) {
+      dem::Simulation::ThreadPhaseTimes& p = phases[t];
+      const dem::Simulation::ThreadPhaseTimes& b = phases_before[t];
+      p.rows -= b.rows, p.wait_rows -= b.wait_rows, p.walls -= b.walls;
+      p.wait_walls -= b.wait_walls, p.kicks -= b.kicks, p.wait_end -= b.wait_end;
     }
     auto phases_json = [&] {
       std::ostringstream out;
       out << "[";
       for (std::size_t t = 0; t < phases.size(); ++t) {
-        const std::vector<double>& p = phases[t];
+        const dem::Simulation::ThreadPhaseTimes& p = phases[t];
         char line[256];
         std::snprintf(line, sizeof line,
                       "%s{\"rows\": %.6g, \"wait_rows\": %.6g, \"walls\": %.6g, \"wait_walls\": %.6g, "
                       "\"kicks\": %.6g, \"wait_end\": %.6g}",
-                      t ? ", " : "", p[0], p[1], p[2], p[3], p[4], p[5]);
+                      t ? ", " : "", p.rows, p.wait_rows, p.walls, p.wait_walls, p.kicks, p.wait_end);
         out << line;
       }
       out << "]";
@@ -261,10 +259,10 @@ int main(int argc, char** argv) {
                   static_cast<double>(state_bytes) / grains);
       std::printf("peak RSS:            %.1f MiB\n", static_cast<double>(rss) / (1 << 20));
       for (std::size_t t = 0; phases.size() > 1 && t < phases.size(); ++t) {  // one thread is not timed
-        const std::vector<double>& p = phases[t];
+        const dem::Simulation::ThreadPhaseTimes& p = phases[t];
         std::printf("thread %zu phases:     rows %.4f, waiting %.4f, spills+walls %.4f, waiting %.4f, "
                     "kicks %.4f, waiting for the end %.4f (s)\n",
-                    t, p[0], p[1], p[2], p[3], p[4], p[5]);
+                    t, p.rows, p.wait_rows, p.walls, p.wait_walls, p.kicks, p.wait_end);
       }
       if (scene.energy_audit) {
         // At full precision: builds that should compute alike are compared on these too.
