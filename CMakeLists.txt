@@ -9,24 +9,31 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-# SIMD level: the default build targets the build machine (as GROMACS does); the container
-# image passes -DDEM_SIMD=portable (the x86-64 baseline, SSE2: any x86-64 machine). The x86-64
-# micro-architecture levels are in between: x86-64-v3 (AVX2, Haswell / Zen 1 and later) runs on
-# nearly every machine in service (docs/performance.md measures each level). Every benchmark
-# prints the level it was built with.
-set(DEM_SIMD "native" CACHE STRING "SIMD level: native, portable, x86-64-v2, x86-64-v3, x86-64-v4")
-set_property(CACHE DEM_SIMD PROPERTY STRINGS native portable x86-64-v2 x86-64-v3 x86-64-v4)
+include(GNUInstallDirs)
+
+# SIMD level: the default build targets the build machine (as GROMACS does). The x86-64
+# micro-architecture levels run on any machine of that level or later: portable is the x86-64
+# baseline (SSE2: any x86-64 machine), x86-64-v3 adds AVX2 (Haswell / Zen 1 and later, nearly
+# every machine in service), x86-64-v4 AVX-512. dispatch, what the container image uses, builds
+# the engine for the baseline, x86-64-v3 and x86-64-v4 and lets the dynamic loader take the
+# highest the machine runs (engine/CMakeLists.txt): one image, the machine's own speed
+# (docs/performance.md measures each level). Every benchmark prints the level that ran.
+set(DEM_SIMD "native" CACHE STRING
+    "SIMD level: native, portable, x86-64-v2, x86-64-v3, x86-64-v4 or dispatch")
+set_property(CACHE DEM_SIMD PROPERTY STRINGS native portable x86-64-v2 x86-64-v3 x86-64-v4 dispatch)
 if(DEM_SIMD STREQUAL "native")
   add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-march=native>)
 elseif(DEM_SIMD MATCHES "^x86-64-v[234]$")
   add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-march=${DEM_SIMD}>)
+elseif(DEM_SIMD STREQUAL "dispatch")
+  # Installed programs find the engine's libraries (and their glibc-hwcaps folders) beside them.
+  set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 elseif(NOT DEM_SIMD STREQUAL "portable")
-  message(FATAL_ERROR "DEM_SIMD=${DEM_SIMD}: expected native, portable, x86-64-v2, x86-64-v3 "
-                      "or x86-64-v4")
+  message(FATAL_ERROR "DEM_SIMD=${DEM_SIMD}: expected native, portable, x86-64-v2, x86-64-v3, "
+                      "x86-64-v4 or dispatch")
 endif()
 add_compile_options(-Wall -Wextra)
 
-include(GNUInstallDirs)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(HDF5 REQUIRED COMPONENTS C CXX)
 find_package(Threads REQUIRED)

@@ -4,7 +4,8 @@
 GCC can leave a loop scalar without a word: the eighth session found the kick/drift pass
 running scalar in the copies that ran while -fopt-info-vec reported it vectorised (in other,
 inlined copies). No physics test sees that, only the throughput. This reads the disassembly of
-a build's dem-bench (objdump -d -C) and counts, per function, the instructions that use zmm
+a build's dem-bench, or of the engine library of a dispatching build's x86-64-v4 level
+(lib/glibc-hwcaps/x86-64-v4/libdem_engine.so.0), (objdump -d -C) and counts, per function, the instructions that use zmm
 registers. On an AVX-512 build (any zmm in the engine's force loop), it requires:
 
   - every kick/drift pass that drifts (Simulation::step's per-range lambda, operator()<...,
@@ -21,7 +22,7 @@ registers. On an AVX-512 build (any zmm in the engine's force loop), it requires
 
 Portable and AVX2 builds have no zmm: the check then says so and exits 77 (ctest: skipped).
 
-  bench/check_vector_code.py BUILD_DIR/bench/dem-bench [--kick-min N] [--force-min N] [--test-min N]
+  bench/check_vector_code.py BUILD_DIR/bench/dem-bench|ENGINE_LIBRARY [--kick-min N] [--force-min N] [--test-min N]
 """
 import argparse
 import collections
@@ -75,7 +76,8 @@ def main():
     tests = [n for n in size if "find_contacts_avx512" in n]
 
     if not forces:
-        print("no compute_forces_impl pair loop found in %s: not a dem-bench?" % a.binary)
+        print("no compute_forces_impl pair loop found in %s: not a dem-bench or engine library? (a "
+              "dispatching build keeps the engine in lib/glibc-hwcaps/x86-64-v4/)" % a.binary)
         return 1
     if not any(zmm[n] for n in forces):
         print("no zmm in the force loop: not an AVX-512 build; nothing to check")

@@ -20,6 +20,7 @@
 #include <tuple>
 #include <vector>
 
+#include "dem/build_info.hpp"
 #include "dem/service/case.hpp"
 #include "dem/simulation.hpp"
 #include "dem/state_io.hpp"
@@ -234,16 +235,19 @@ int main(int argc, char** argv) {
           "{\"particle_steps_per_second\": %.6g, \"steps\": %llu, \"grains\": %zu, "
           "\"threads\": %u, \"wall_seconds\": %.6g, \"cpu_seconds\": %.6g, \"rebuilds\": %llu, "
           "\"contacts_per_grain\": %.6g, \"peak_rss_bytes\": %llu, \"state_bytes_per_grain\": "
-          "%.6g, \"energy_audit\": %s, \"simd\": \"%s\", \"omp_wait_policy\": \"%s\", "
+          "%.6g, \"energy_audit\": %s, \"simd\": \"%s\", \"engine_instruction_set\": \"%s\", "
+          "\"omp_wait_policy\": \"%s\", "
           "\"thread_phase_seconds\": %s, \"command\": \"%s\"}\n",
           throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
           wall, cpu, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
           static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
-          scene.energy_audit ? "true" : "false", DEM_BENCH_SIMD, wait_policy.c_str(), phases_json().c_str(),
+          scene.energy_audit ? "true" : "false", DEM_BENCH_SIMD, dem::instruction_set(),
+          wait_policy.c_str(), phases_json().c_str(),
           json_escape(command).c_str());
     } else {
       std::printf("command:             %s\n", command.c_str());
-      std::printf("simd:                %s\n", DEM_BENCH_SIMD);
+      // The engine's own level: a dispatching build's loader chose it for this CPU.
+      std::printf("simd:                engine %s; build %s\n", dem::instruction_set(), DEM_BENCH_SIMD);
       std::printf("OMP_WAIT_POLICY:     %s\n", wait_policy.c_str());
       std::printf("grains:              %zu\n", sim.grain_count());
       std::printf("threads:             %u\n", scene.threads);

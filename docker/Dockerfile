@@ -3,8 +3,10 @@
 #   docker build -f docker/Dockerfile -t dem .          (from the root of a clone)
 #   podman build --isolation chroot --pull=never --format docker -t dem -f docker/Dockerfile .
 #
-# Stage 1 builds with Debian's packages (scripts/setup.sh) for any x86-64 (-DDEM_SIMD=portable)
-# and runs the test suite: a failing test fails the image build. Stage 2 holds the binaries and
+# Stage 1 builds with Debian's packages (scripts/setup.sh) for any x86-64 (-DDEM_SIMD=dispatch:
+# the engine for the x86-64 baseline, x86-64-v3 and x86-64-v4, the dynamic loader running the
+# highest the host's CPU supports; dem-bench and demd's log name it) and runs the test suite:
+# a failing test fails the image build. Stage 2 holds the binaries and
 # their runtime libraries only. docker/entrypoint.sh documents the container's settings.
 
 FROM debian:bookworm AS build
@@ -18,7 +20,7 @@ COPY . /src
 # (git describe) when given: the build context has no .git.
 ARG DEM_BUILD_JOBS=
 ARG DEM_GIT_REVISION=unknown
-RUN cmake -S /src -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DDEM_SIMD=portable \
+RUN cmake -S /src -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DDEM_SIMD=dispatch \
           -DCMAKE_INSTALL_PREFIX=/usr/local -DDEM_GIT_REVISION="${DEM_GIT_REVISION}" \
  && cmake --build /build ${DEM_BUILD_JOBS:+-j ${DEM_BUILD_JOBS}}
 # The whole suite but the container test itself (it needs podman on the host): ~2 min.

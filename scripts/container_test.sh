@@ -8,11 +8,12 @@
 #     (minbase without docs, man pages and locales, as the official slim image) if missing:
 #     there is no registry here and no Docker daemon;
 #  3. builds the image from a clean export of the committed tree (git archive HEAD, or $DEM_REF)
-#     with `podman build --isolation chroot`: the build stage compiles with -DDEM_SIMD=portable
+#     with `podman build --isolation chroot`: the build stage compiles with -DDEM_SIMD=dispatch
 #     and runs the test suite; podman's layer cache makes a rebuild of the same tree quick;
 #  4. starts demd inside the image through the image's entrypoint with `buildah run --isolation
 #     chroot` (the chroot shares the host network) as uid 10001 on a free loopback port, with a
-#     token from $DEM_TOKEN, and checks the image's health check script;
+#     token from $DEM_TOKEN, checks that its log names the engine built for the host CPU's
+#     highest level (the dispatching build chose it), and checks the image's health check script;
 #  5. from the host: a call without the token is refused, `demctl submit --watch` of
 #     examples/quick.toml ends SUCCEEDED, `demctl fetch` writes the result, and the file has a
 #     non-empty /timeseries/mean_velocity;
@@ -171,6 +172,15 @@ token=$(/usr/bin/python3 -c 'import secrets; print(secrets.token_hex(16))')
 start_server plain --env DEM_TOKEN="$token"
 wait_healthy plain --server "127.0.0.1:$port"
 say "demd in the image serves on 127.0.0.1:$port: $(head -c 300 "$work/plain.log" | grep -o 'demd .* listening[^,]*' | head -1)"
+# The image's engine is the dispatching build: the loader must have chosen the highest level
+# this host's CPU supports (the image's glibc is Debian 12's, as the host's).
+best=x86-64
+for level in x86-64-v3 x86-64-v4; do
+  if /lib64/ld-linux-x86-64.so.2 --help | grep -Eq "^ +$level \(supported"; then best=$level; fi
+done
+engine=$(head -c 300 "$work/plain.log" | grep -o '(engine [^)]*)' | head -1 | tr -d '()' | cut -d' ' -f2)
+[[ $engine == "$best" ]] || fail "demd in the image runs the engine built for '$engine'; this CPU supports $best"
+say "the image's engine runs at $engine, this CPU's highest level"
 buildah run --isolation chroot --user 10001:10001 --env DEM_HEALTH_ADDR="127.0.0.1:$port" \
   "$cid" -- dem-healthcheck >/dev/null || fail "the image's health check failed"
 say "health check script: SERVING"

@@ -9,6 +9,7 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "dem/build_info.hpp"
 #include "dem/service/server.hpp"
 #include "dem/service/slurm_backend.hpp"
 
@@ -148,8 +149,8 @@ int main(int argc, char** argv) {
     spdlog::error("{}", e.what());
     return 69;
   }
-  spdlog::info("demd {} listening on {} (port {}), data in {}, {} slot(s)",
-               dem::service::code_version(), options.listen, server->port(),
+  spdlog::info("demd {} (engine {}) listening on {} (port {}), data in {}, {} slot(s)",
+               dem::service::code_version(), dem::instruction_set(), options.listen, server->port(),
                std::filesystem::absolute(options.data_dir).string(), options.slots);
   const bool tls = !options.tls_cert.empty();
   if (tls)

@@ -1,10 +1,19 @@
 # The hot loops compiled to vector code (bench/check_vector_code.py): on an AVX-512 build, the
 # kick/drift pass, the force loop's contact law and the contact test must use zmm registers, a
 # fallback to scalar code (which no physics test sees) fails here. Other builds: skipped (77).
-# Reads dem-bench's disassembly (objdump), runs nothing: about a second.
+# Reads dem-bench's disassembly (objdump), or in a dispatching build the engine's x86-64-v4
+# library's (engine/CMakeLists.txt), runs nothing: about a second.
+if(DEM_SIMD STREQUAL "dispatch")
+  set(dem_vector_code $<TARGET_FILE:dem_engine_x86_64_v4>)
+else()
+  set(dem_vector_code $<TARGET_FILE:dem-bench>)
+endif()
 add_test(NAME hot_loops_are_vector_code
-         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/bench/check_vector_code.py $<TARGET_FILE:dem-bench>)
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/bench/check_vector_code.py ${dem_vector_code})
 set_tests_properties(hot_loops_are_vector_code PROPERTIES LABELS unit TIMEOUT 60 SKIP_RETURN_CODE 77)
+if(DEM_SIMD STREQUAL "dispatch")  # scripts/dispatch_check.sh runs the label
+  set_property(TEST hot_loops_are_vector_code APPEND PROPERTY LABELS dispatch)
+endif()
 
 # dem-bench --write-final, the state two builds are compared by: every grain, independent of how
 # the steps are grouped, readable as a start state; an unwritable path refused. A few seconds.
@@ -43,3 +52,14 @@ add_test(NAME dem_bench_times_each_thread_s_phases
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/phase_times_test.sh $<TARGET_FILE:dem-bench>
                  ${PROJECT_SOURCE_DIR}/examples/study/w34_h8_theta30.toml)
 set_tests_properties(dem_bench_times_each_thread_s_phases PROPERTIES LABELS unit TIMEOUT 300)
+
+# A dispatching build (DEM_SIMD=dispatch, the container's): the loader runs the engine's highest
+# level the CPU supports, each level can be forced, and all give the same state bit for bit
+# (engine/CMakeLists.txt). Other builds carry one level: not registered. A few seconds.
+if(DEM_SIMD STREQUAL "dispatch")
+  add_test(NAME engine_levels_dispatch_and_agree
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dispatch_test.sh $<TARGET_FILE:dem-bench>
+                   ${PROJECT_SOURCE_DIR}/examples/quick.toml)
+  set_tests_properties(engine_levels_dispatch_and_agree PROPERTIES LABELS "unit;dispatch"
+                       TIMEOUT 600 SKIP_RETURN_CODE 77)
+endif()
