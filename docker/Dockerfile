@@ -23,8 +23,9 @@ ARG DEM_GIT_REVISION=unknown
 RUN cmake -S /src -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DDEM_SIMD=dispatch \
           -DCMAKE_INSTALL_PREFIX=/usr/local -DDEM_GIT_REVISION="${DEM_GIT_REVISION}" \
  && cmake --build /build ${DEM_BUILD_JOBS:+-j ${DEM_BUILD_JOBS}}
-# The whole suite but the container test itself (it needs podman on the host): ~2 min.
-ARG DEM_TEST_ARGS="-LE container"
+# The whole suite but the container test itself (it needs podman on the host) and the Slurm
+# tests (they start a Slurm cluster's daemons, which an image build cannot): ~3 min.
+ARG DEM_TEST_ARGS="-LE container|slurm"
 RUN ctest --test-dir /build --output-on-failure --timeout 900 ${DEM_TEST_ARGS}
 RUN DESTDIR=/install cmake --install /build --strip
 

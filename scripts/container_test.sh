@@ -24,7 +24,7 @@
 # Settings: DEM_CONTAINER_TEST=1 (run it), DEM_IMAGE (default dem:test), DEM_REF (default HEAD),
 # DEM_CONTEXT (a folder to build instead of the export, e.g. a working tree without build
 # folders), DEM_BUILD_JOBS (default 2), DEM_TEST_ARGS (ctest arguments of the image's build
-# stage, default -LE container), DEM_KEEP=1 keeps the working folder.
+# stage, default -LE 'container|slurm'), DEM_KEEP=1 keeps the working folder.
 set -euo pipefail
 
 if [[ "${DEM_CONTAINER_TEST:-0}" != 1 ]]; then
