@@ -51,7 +51,7 @@ set_tests_properties(speed_peers_runs_end_to_end PROPERTIES LABELS integration T
 add_test(NAME dem_bench_times_each_thread_s_phases
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/phase_times_test.sh $<TARGET_FILE:dem-bench>
                  ${PROJECT_SOURCE_DIR}/examples/study/w34_h8_theta30.toml)
-set_tests_properties(dem_bench_times_each_thread_s_phases PROPERTIES LABELS unit TIMEOUT 300)
+set_tests_properties(dem_bench_times_each_thread_s_phases PROPERTIES LABELS unit TIMEOUT 300 RUN_SERIAL ON)
 
 # A dispatching build (DEM_SIMD=dispatch, the container's): the loader runs the engine's highest
 # level the CPU supports, each level can be forced, and all give the same state bit for bit

@@ -3,13 +3,14 @@
 # one entry a thread (one thread is not timed: zeros); the phases of each of two threads add up
 # to the time of the parallel regions, so every thread's sum is the same (within the fork's
 # latency: 4 % and a millisecond allowed; a phase left out shows when it is more) and no more
-# than the timed steps' wall time. A few seconds.
+# than the timed steps' wall time. 4,000 steps: a thread the kernel holds back at a fork for a
+# time slice (a few ms, on a loaded machine) is then within the 4 %. A few seconds.
 set -euo pipefail
 bench=$1 case=$2
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 check() {  # THREADS
-  timeout 120 "$bench" "$case" --steps 1000 --threads "$1" --json > "$work/out.json"
+  timeout 120 "$bench" "$case" --steps 4000 --threads "$1" --json > "$work/out.json"
   /usr/bin/python3 - "$work/out.json" "$1" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1])); threads = int(sys.argv[2])
