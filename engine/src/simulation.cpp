@@ -480,7 +480,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
                          LoadVectors* row_i, std::uint32_t j, double r_j, bool j_is_grain,
                          std::uint32_t end, Impl::Spill& spill) {
     const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q];
-    const double f_n = b.normal[q], d = b.normal_dissipative[q];
+    const double f_n = b.normal[q], d = kAudit ? b.normal_dissipative[q] : 0.0;
     const double tfx = b.tx[q], tfy = b.ty[q], tfz = b.tz[q];
     const double fx = f_n * nx + tfx, fy = f_n * ny + tfy, fz = f_n * nz + tfz;
     const double dnx = d * nx, dny = d * ny, dnz = d * nz;
@@ -625,7 +625,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
         if constexpr (kGrainHistory) b.sx[q] = spring_x[k], b.sy[q] = spring_y[k], b.sz[q] = spring_z[k];
       }
       if (monodisperse) {
-        evaluate_contacts<GrainLaw, kGrainFriction>(m.grain_grain, clip_grain, dt, count, b);
+        evaluate_contacts<GrainLaw, kGrainFriction, false, kAudit, false>(m.grain_grain, clip_grain, dt, count, b);
       } else {
         for (std::uint32_t q = 0; q < count; ++q) {
           const std::uint32_t i = pair_row[pair[q]], j = partner[pair[q]];
@@ -633,7 +633,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
               scene_.grain_grain.resolve(g.mass[i] * g.mass[j] / (g.mass[i] + g.mass[j]));
           b.k_n[q] = c.k_n, b.gamma_n[q] = c.gamma_n, b.k_t[q] = c.k_t, b.gamma_t[q] = c.gamma_t;
         }
-        evaluate_contacts<GrainLaw, kGrainFriction, true>(m.grain_grain, clip_grain, dt, count, b);
+        evaluate_contacts<GrainLaw, kGrainFriction, true, kAudit, false>(m.grain_grain, clip_grain, dt, count, b);
       }
       // Equal grains in their own copy of the loop: no radius to load, one torque per contact.
       auto add_contacts = [&]<bool kEqualRadii>() {
@@ -669,13 +669,13 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
       std::uint32_t grain[Impl::Batch::capacity];
       auto flush = [&](std::uint32_t count) {
         if (monodisperse) {
-          evaluate_contacts<WallLaw, kWallFriction>(m.grain_wall, clip_wall, dt, count, b);
+          evaluate_contacts<WallLaw, kWallFriction, false, kAudit, false>(m.grain_wall, clip_wall, dt, count, b);
         } else {
           for (std::uint32_t q = 0; q < count; ++q) {
             const PairCoefficients c = scene_.grain_wall.resolve(g.mass[grain[q]]);
             b.k_n[q] = c.k_n, b.gamma_n[q] = c.gamma_n, b.k_t[q] = c.k_t, b.gamma_t[q] = c.gamma_t;
           }
-          evaluate_contacts<WallLaw, kWallFriction, true>(m.grain_wall, clip_wall, dt, count, b);
+          evaluate_contacts<WallLaw, kWallFriction, true, kAudit, false>(m.grain_wall, clip_wall, dt, count, b);
         }
         for (std::uint32_t q = 0; q < count; ++q) {
           const std::uint32_t i = grain[q];

@@ -206,5 +206,65 @@ TEST(ContactLaw, ContactVelocityOfRollingSphereIsZero) {
   EXPECT_NEAR(tz, 0, 1e-15);
 }
 
+// The pair loop asks the batch law for fewer outputs (no dissipation estimates without the
+// energy audit, never the two only evaluate_contact returns): the forces, springs and elastic
+// energies must not depend on what else is written, bit for bit, and what is asked for must be
+// the full form's. Contacts that stick, slide, approach and separate (clipped and not), both
+// laws.
+template <TangentialLaw Law, bool kAuditTerms, bool kOtherEstimates>
+void expect_outputs_match_full_form() {
+  constexpr std::size_t kCount = 37;  // four vectors of eight lanes and a remainder
+  ContactBatch<64> full, asked;
+  for (std::size_t q = 0; q < kCount; ++q) {
+    const double a = 0.37 * static_cast<double>(q), b = 0.11 * static_cast<double>(q * q % 17);
+    const Vec3 n = Vec3(std::sin(a) * std::cos(b), std::sin(a) * std::sin(b), std::cos(a)).normalized();
+    full.nx[q] = n.x(), full.ny[q] = n.y(), full.nz[q] = n.z();
+    full.overlap[q] = 1e-4 * static_cast<double>(1 + q % 5);
+    full.vx[q] = std::sin(3.0 * a) * static_cast<double>(q % 7), full.vy[q] = std::cos(a + b) - 0.5;
+    full.vz[q] = (q % 3 == 0 ? 1.0 : -1.0) * 0.3 * static_cast<double>(q % 4);
+    full.sx[q] = 1e-4 * std::cos(b), full.sy[q] = q % 4 == 0 ? 0.0 : 2e-4, full.sz[q] = -1e-4 * std::sin(a);
+  }
+  asked = full;
+  const PairCoefficients c{2e5, 60, 5.7e4, 30, 0.5};
+  for (bool clip : {false, true}) {
+    ContactBatch<64> f = full, g = asked;
+    evaluate_contacts<Law, true>(c, clip, 1e-4, kCount, f);
+    evaluate_contacts<Law, true, false, kAuditTerms, kOtherEstimates>(c, clip, 1e-4, kCount, g);
+    int sliding = 0, clipped = 0;
+    for (std::size_t q = 0; q < kCount; ++q) sliding += f.sliding[q] != 0, clipped += f.normal[q] == 0;
+    EXPECT_GT(sliding, 3);  // both outcomes of the Coulomb cap
+    EXPECT_LT(sliding, static_cast<int>(kCount) - 3);
+    EXPECT_EQ(clipped > 0, clip);
+    for (std::size_t q = 0; q < kCount; ++q) {
+      SCOPED_TRACE(testing::Message() << "contact " << q << (clip ? ", clipped" : ""));
+      EXPECT_EQ(g.normal[q], f.normal[q]);
+      EXPECT_EQ(g.tx[q], f.tx[q]);
+      EXPECT_EQ(g.ty[q], f.ty[q]);
+      EXPECT_EQ(g.tz[q], f.tz[q]);
+      EXPECT_EQ(g.sx[q], f.sx[q]);
+      EXPECT_EQ(g.sy[q], f.sy[q]);
+      EXPECT_EQ(g.sz[q], f.sz[q]);
+      EXPECT_EQ(g.elastic[q], f.elastic[q]);
+      if constexpr (kAuditTerms) {
+        EXPECT_EQ(g.normal_dissipative[q], f.normal_dissipative[q]);
+        EXPECT_EQ(g.spring_energy[q], f.spring_energy[q]);
+        EXPECT_EQ(g.tangential_damping[q], f.tangential_damping[q]);
+      }
+      if constexpr (kOtherEstimates) {
+        EXPECT_EQ(g.normal_damping[q], f.normal_damping[q]);
+        EXPECT_EQ(g.sliding[q], f.sliding[q]);
+      }
+    }
+  }
+}
+
+TEST(ContactLaw, BatchOutputsLeftOutChangeNoForceSpringOrEnergy) {
+  expect_outputs_match_full_form<TangentialLaw::kHistory, false, false>();
+  expect_outputs_match_full_form<TangentialLaw::kHistory, true, false>();
+  expect_outputs_match_full_form<TangentialLaw::kHistory, false, true>();
+  expect_outputs_match_full_form<TangentialLaw::kViscous, false, false>();
+  expect_outputs_match_full_form<TangentialLaw::kViscous, true, false>();
+}
+
 }  // namespace
 }  // namespace dem

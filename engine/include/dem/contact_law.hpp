@@ -90,8 +90,13 @@ struct ContactBatch {
 // its spring would only hold the reset's meaningless -gamma_t v_t / k_t). kPerContact: k_n,
 // gamma_n, k_t, gamma_t come from the batch's arrays (mu from c), else all from c.
 // Branch-free: whether a contact slides is not predictable, and both outcomes are computed and
-// one selected, which also lets the loop run in vector lanes.
-template <TangentialLaw Law, bool kFriction, bool kPerContact = false, std::size_t N>
+// one selected, which also lets the loop run in vector lanes. What the batch receives beyond
+// the forces, the springs and the elastic energy: kAuditTerms, normal_dissipative,
+// spring_energy and tangential_damping (what the energy audit reads); kOtherEstimates,
+// normal_damping and sliding (what only evaluate_contact returns). A loop that reads one
+// does not pay for the stores of the others.
+template <TangentialLaw Law, bool kFriction, bool kPerContact = false, bool kAuditTerms = true,
+          bool kOtherEstimates = true, std::size_t N>
 inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, double dt,
                               std::size_t count, ContactBatch<N>& b) {
   // The history law with friction runs in two loops, the spring's rotation in the first and
@@ -111,9 +116,9 @@ inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, d
     f_n = clip_attractive && f_n < 0 ? 0.0 : f_n;
     const double dissipative = f_n - k_n * overlap;
     b.normal[q] = f_n;
-    b.normal_dissipative[q] = dissipative;
+    if constexpr (kAuditTerms) b.normal_dissipative[q] = dissipative;
     // Power of the non-elastic part of the normal force: gamma_n v_n^2, or k_n delta v_n once clipped.
-    b.normal_damping[q] = -dissipative * v_n * dt;
+    if constexpr (kOtherEstimates) b.normal_damping[q] = -dissipative * v_n * dt;
     double elastic = 0.5 * k_n * overlap * overlap;
     double tx = 0, ty = 0, tz = 0, spring_energy = 0, damping = 0, sliding_loss = 0;
     if constexpr (kFriction) {
@@ -153,9 +158,8 @@ inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, d
     b.elastic[q] = elastic;
     if constexpr (!kTwoLoops) {
       b.tx[q] = tx, b.ty[q] = ty, b.tz[q] = tz;
-      b.spring_energy[q] = spring_energy;
-      b.tangential_damping[q] = damping;
-      b.sliding[q] = sliding_loss;
+      if constexpr (kAuditTerms) b.spring_energy[q] = spring_energy, b.tangential_damping[q] = damping;
+      if constexpr (kOtherEstimates) b.sliding[q] = sliding_loss;
     }
   }
   if constexpr (kTwoLoops) {
@@ -184,9 +188,11 @@ inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, d
       const double spring_energy = 0.5 * k_t * (sx * sx + sy * sy + sz * sz);
       b.tx[q] = tx, b.ty[q] = ty, b.tz[q] = tz;
       b.elastic[q] += spring_energy;
-      b.spring_energy[q] = spring_energy;
-      b.tangential_damping[q] = sliding ? 0.0 : gamma_t * vt2 * dt;
-      b.sliding[q] = sliding ? -(tx * vtx + ty * vty + tz * vtz) * dt : 0.0;
+      if constexpr (kAuditTerms) {
+        b.spring_energy[q] = spring_energy;
+        b.tangential_damping[q] = sliding ? 0.0 : gamma_t * vt2 * dt;
+      }
+      if constexpr (kOtherEstimates) b.sliding[q] = sliding ? -(tx * vtx + ty * vty + tz * vtz) * dt : 0.0;
     }
   }
 }
