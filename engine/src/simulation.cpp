@@ -518,14 +518,14 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     add_into(load_j, to_j, kUsed);
   };
   auto add_sums = [](Impl::Sums& sums, const auto& b, std::size_t q, double reach,
-                     std::uint32_t i, std::uint32_t j) {
+                     std::uint32_t i, std::uint32_t j, bool may_be_deeper = true) {
     ++sums.contacts;
     sums.elastic += b.elastic[q];
     if constexpr (kAudit) {  // what only the audit's losses read
       sums.springs += b.spring_energy[q];
       sums.tangential_damping += b.tangential_damping[q];
     }
-    if (b.overlap[q] > sums.deepest * reach) {
+    if (may_be_deeper && b.overlap[q] > sums.deepest * reach) {
       sums.deepest = b.overlap[q] / reach;
       sums.deepest_i = i;
       sums.deepest_j = j;
@@ -597,13 +597,14 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
             pair_test, k0 + p0, std::min(64u, size - p0), pair + count, springs,
             {sep_x + count, sep_y + count, sep_z + count, sep_r2 + count});
       // The contacts' normals from the test's separations, in vector lanes (no loads but
-      // these); the distance waits in overlap for the radii of unequal grains.
+      // these), and equal grains' overlaps; the distance waits in overlap for the radii of
+      // unequal grains.
 #pragma omp simd
       for (std::uint32_t q = 0; q < count; ++q) {
         const double dist = std::sqrt(sep_r2[q]);
         const double inv_dist = 1 / dist;
         b.nx[q] = sep_x[q] * inv_dist, b.ny[q] = sep_y[q] * inv_dist, b.nz[q] = sep_z[q] * inv_dist;
-        b.overlap[q] = dist;
+        b.overlap[q] = monodisperse ? uniform_reach - dist : dist;
       }
       for (std::uint32_t q = 0; q < count; ++q) {
         const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
@@ -612,7 +613,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
         // scalar loads on Zen 4 or Zen 5 (0.95 measured in the tenth session, docs/performance.md).
         const double ri = monodisperse ? uniform_radius : radius[i];
         const double rj = monodisperse ? uniform_radius : radius[j];
-        b.overlap[q] = ri + rj - b.overlap[q];
+        if (!monodisperse) b.overlap[q] = ri + rj - b.overlap[q];
         // Without friction spins never change and only the normal part of the contact points'
         // relative velocity matters, which they do not touch.
         double vrx = vx[i] - vx[j], vry = vy[i] - vy[j], vrz = vz[i] - vz[j];
@@ -637,12 +638,22 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
       }
       // Equal grains in their own copy of the loop: no radius to load, one torque per contact.
       auto add_contacts = [&]<bool kEqualRadii>() {
+        // Whether some contact of the block may overlap more than the deepest so far: one
+        // vector pass over the overlaps instead of a test per contact (equal grains share one
+        // reach; a NaN overlap is passed over either way).
+        bool may_be_deeper = true;
+        if constexpr (kEqualRadii) {
+          double deepest = 0;
+#pragma omp simd reduction(max : deepest)
+          for (std::uint32_t q = 0; q < count; ++q) deepest = std::max(deepest, b.overlap[q]);
+          may_be_deeper = deepest > sums.deepest * uniform_reach;
+        }
         for (std::uint32_t q = 0; q < count; ++q) {
           const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
           if constexpr (kGrainHistory) spring_x[k] = b.sx[q], spring_y[k] = b.sy[q], spring_z[k] = b.sz[q];
           const double r_i = kEqualRadii ? uniform_radius : radius[i];
           const double r_j = kEqualRadii ? uniform_radius : radius[j];
-          add_sums(sums, b, q, r_i + r_j, i, j);
+          add_sums(sums, b, q, r_i + r_j, i, j, may_be_deeper);
           if (i != row) flush_row(), row = i;
           add_contact.template operator()<kGrainFriction, kEqualRadii>(b, q, i, r_i, &row_sum, j, r_j,
                                                                       true, end, spill);
