@@ -214,7 +214,7 @@ TEST(ContactLaw, ContactVelocityOfRollingSphereIsZero) {
 template <TangentialLaw Law, bool kAuditTerms, bool kOtherEstimates>
 void expect_outputs_match_full_form() {
   constexpr std::size_t kCount = 37;  // four vectors of eight lanes and a remainder
-  ContactBatch<64> full, asked;
+  ContactBatch<64> full;
   for (std::size_t q = 0; q < kCount; ++q) {
     const double a = 0.37 * static_cast<double>(q), b = 0.11 * static_cast<double>(q * q % 17);
     const Vec3 n = Vec3(std::sin(a) * std::cos(b), std::sin(a) * std::sin(b), std::cos(a)).normalized();
@@ -224,10 +224,9 @@ void expect_outputs_match_full_form() {
     full.vz[q] = (q % 3 == 0 ? 1.0 : -1.0) * 0.3 * static_cast<double>(q % 4);
     full.sx[q] = 1e-4 * std::cos(b), full.sy[q] = q % 4 == 0 ? 0.0 : 2e-4, full.sz[q] = -1e-4 * std::sin(a);
   }
-  asked = full;
   const PairCoefficients c{2e5, 60, 5.7e4, 30, 0.5};
   for (bool clip : {false, true}) {
-    ContactBatch<64> f = full, g = asked;
+    ContactBatch<64> f = full, g = full;
     evaluate_contacts<Law, true>(c, clip, 1e-4, kCount, f);
     evaluate_contacts<Law, true, false, kAuditTerms, kOtherEstimates>(c, clip, 1e-4, kCount, g);
     int sliding = 0, clipped = 0;
