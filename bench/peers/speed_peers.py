@@ -86,7 +86,8 @@ def cmd_table(a):
         if len(w) >= 9:
             ends.setdefault((code, t), []).append((float(w[7]), float(w[8])))
     # "CODE@cpu2": CODE's one-thread runs on the second CPU of --cpus (speed_peers.sh --each-cpu).
-    known = ("dem", "dem@cpu2", "dem-noaudit", "dem-noaudit@cpu2", "lammps", "liggghts")
+    known = ("dem", "dem@cpu2", "dem-noaudit", "dem-noaudit@cpu2", "lammps", "lammps@cpu2",
+             "liggghts", "liggghts@cpu2")
     unknown = sorted({k[0] for k in runs} - set(known))
     if unknown:
         raise SystemExit("table: unknown code(s) in %s: %s" % (a.runs, " ".join(unknown)))
@@ -104,15 +105,19 @@ def cmd_table(a):
             print("  %-16s %d  %10.4g   %s" % (k[0], k[1], med[k], " ".join("%.3g" % v for v in vals)))
         # Same-run ratios: runs of one repeat were interleaved, so they shared the machine's load.
         ours = ("dem", "dem-noaudit")
-        pairs = [(c, t, peer, t) for c in ours for peer in ("lammps", "liggghts") for t in threads]
-        pairs += [(c, 2, c, 1) for c in ours] if 1 in threads and 2 in threads else []
+        peers = ("lammps", "liggghts")
+        pairs = [(c, t, peer, t) for c in ours for peer in peers for t in threads]
+        pairs += [(c, 2, c, 1) for c in ours + peers] if 1 in threads and 2 in threads else []
         pairs += [("dem-noaudit", t, "dem", t) for t in threads]
         labels = {}
-        for c in ours:
+        def unit(c):
+            return "thread" if c.split("@")[0] in ours else "rank"
+        for c in ours + peers:  # a peer's ranks split the grains statically too
+            u = unit(c)
             pairs += [(c + "@cpu2", 1, c, 1), (c, 2, c + "@cpu2", 1), (c, 2, "slower", 1)]
-            labels[(c + "@cpu2", 1, c, 1)] = "%s 1 thread, second CPU / first" % c
-            labels[(c, 2, c + "@cpu2", 1)] = "%s 2 / %s 1 thread on the second CPU" % (c, c)
-            labels[(c, 2, "slower", 1)] = "%s 2 / %s 1 thread on the slower CPU" % (c, c)
+            labels[(c + "@cpu2", 1, c, 1)] = "%s 1 %s, second CPU / first" % (c, u)
+            labels[(c, 2, c + "@cpu2", 1)] = "%s 2 / %s 1 %s on the second CPU" % (c, c, u)
+            labels[(c, 2, "slower", 1)] = "%s 2 / %s 1 %s on the slower CPU" % (c, c, u)
         for c1, t1, c2, t2 in pairs:
             if c2 == "slower":
                 # per repeat, the slower of the one-thread runs on the two CPUs: a static
@@ -132,7 +137,7 @@ def cmd_table(a):
                 continue
             label = labels.get((c1, t1, c2, t2))
             if label is None:
-                label = ("%s %d / %s %d thread" % (c1, t1, c2, t2)) if c1 == c2 else \
+                label = ("%s %d / %s %d %s" % (c1, t1, c2, t2, unit(c1))) if c1 == c2 else \
                         ("%s / %s, %d thread(s) / rank(s)" % (c1, c2, t1))
             print("  %-52s median %5.2f   same-run: %s" % (label, statistics.median(r),
                                                           " ".join("%.2f" % x for x in r)))

@@ -24,9 +24,10 @@
 #              LIST, e.g. --cpus 0,1. The two vCPUs of the shared VMs these numbers come from
 #              ran the same binary 1.2-1.5 times apart at one moment and the other way round an
 #              hour later; pinned, a one-thread ratio compares the two codes on one core.
-#   --each-cpu   with --cpus A,B: every one-thread run of dem / dem-noaudit also on B (rows
-#              "dem@cpu2"), and the two-thread ratio also against the slower of the two one-thread
-#              runs of each repeat: a static partition runs two threads at the slower vCPU's pace
+#   --each-cpu   with --cpus A,B: every one-thread (one-rank) run of every code also on B (rows
+#              "dem@cpu2", "lammps@cpu2"), and the two-thread (two-rank) ratio also against the
+#              slower of the two one-thread runs of each repeat: a static partition runs two
+#              threads at the slower vCPU's pace, and so do a peer's two ranks
 #   --check N  instead of timing: LAMMPS and LIGGGHTS on 1 rank for N steps (default 500)
 #              from the scene's start state, <v_x> and kinetic energies side by side
 #   --check-mu MU  the check with friction MU for every contact (e.g. 1000: no contact slides,
@@ -106,11 +107,13 @@ exec /usr/bin/time -f "%U %S" -o "$RANK_CPU.$OMPI_COMM_WORLD_RANK" "$@"
 SH
 chmod +x "$work/rank_time.sh"
 
-# peer CODE RANKS STEPS TAG: one LAMMPS or LIGGGHTS run; writes "loop_s cpu_s" to $work/TAG.loop
-# (cpu_s: the loop's, from the log, or nan), the sampled state to $work/TAG.out, the ranks'
-# process CPU time to $work/TAG.cpu.
+# peer CODE RANKS STEPS TAG [PIN...]: one LAMMPS or LIGGGHTS run; writes "loop_s cpu_s" to
+# $work/TAG.loop (cpu_s: the loop's, from the log, or nan), the sampled state to $work/TAG.out,
+# the ranks' process CPU time to $work/TAG.cpu. PIN: the taskset prefix instead of --cpus'.
 peer() {
-  local code=$1 np=$2 n=$3 tag=$4 exe tmpl every
+  local code=$1 np=$2 n=$3 tag=$4 exe tmpl every pin
+  shift 4
+  if [[ $# -gt 0 ]]; then pin="$*"; else pin=$(pin_for "$np"); fi
   case $code in
     lammps) exe=lmp; tmpl=$here/templates/in.chute.lmp ;;
     liggghts) exe=liggghts; tmpl=$here/templates/in.chute.liggghts ;;
@@ -118,7 +121,7 @@ peer() {
   every=$n; [[ $n -gt 0 ]] || every=1
   [[ $tag == check_* ]] && every=$(( n / 10 > 0 ? n / 10 : 1 ))
   rm -f "$work/$tag".cpu.*
-  (cd "$work" && RANK_CPU="$work/$tag.cpu" OMP_NUM_THREADS=1 nice -n 10 $(pin_for "$np") \
+  (cd "$work" && RANK_CPU="$work/$tag.cpu" OMP_NUM_THREADS=1 nice -n 10 $pin \
      mpirun --allow-run-as-root --oversubscribe --bind-to none -x RANK_CPU -x OMP_NUM_THREADS \
        -np "$np" "$work/rank_time.sh" "$exe" -in "$tmpl" -log "$tag.log" -screen none \
        -var data "$out/start_$scene.data" -var width "$width" -var theta "$theta" \
@@ -173,13 +176,23 @@ for r in $(seq 1 "$repeat"); do
           dem_run "$c@cpu2" "$tag" taskset -c "$second_cpu"
         fi
       else
-        peer "$c" "$t" "$steps" "$tag"
-        read -r loop cpu < "$work/$tag.loop"
-        if [[ $cpu == nan ]]; then
-          cpu=$("$py" -c "print(max(0.0, $(cat "$work/$tag.cpu") - ${setup_cpu[$t]}))")
+        # peer_run CODE_NAME TAG [PIN...]: one run, its line in runs
+        peer_run() {
+          local name=$1 run_tag=$2 loop cpu end; shift 2
+          peer "$c" "$t" "$steps" "$run_tag" "$@"
+          read -r loop cpu < "$work/$run_tag.loop"
+          if [[ $cpu == nan ]]; then
+            cpu=$("$py" -c "print(max(0.0, $(cat "$work/$run_tag.cpu") - ${setup_cpu[$t]}))")
+          fi
+          end=$(tail -1 "$work/$run_tag.out" | awk -v n="$grains" '{print $2, $3 / n}')
+          echo "$name $t $r $grains $steps $loop $cpu $end" >> "$runs"
+        }
+        peer_run "$c" "$tag"
+        if [[ $each_cpu -eq 1 && $t -eq 1 ]]; then
+          echo "done: $tag ($(tail -1 "$runs" | cut -d' ' -f6,7) s wall, cpu)" >&2
+          tag="${tag}_cpu2"
+          peer_run "$c@cpu2" "$tag" taskset -c "$second_cpu"
         fi
-        end=$(tail -1 "$work/$tag.out" | awk -v n="$grains" '{print $2, $3 / n}')
-        echo "$c $t $r $grains $steps $loop $cpu $end" >> "$runs"
       fi
       echo "done: $tag ($(tail -1 "$runs" | cut -d' ' -f6,7) s wall, cpu)" >&2
     done

@@ -2,9 +2,9 @@
 # bench/peers/speed_peers.sh end to end, cut short: scene a's case on a quick bed (its loose
 # layer after 0.2 time units of fall, velocities zeroed: the settled bed takes minutes, and the
 # script keeps a bed it finds), 200 steps, one repeat, dem and dem-noaudit on one and two
-# threads pinned to CPUs 0,1 with --each-cpu, and LAMMPS where `lmp` is installed. The table
-# must hold every row and ratio with numbers; an unknown code and --each-cpu with one CPU are
-# refused before anything runs.
+# threads pinned to CPUs 0,1 with --each-cpu, and LAMMPS where `lmp` is installed (its one-rank
+# runs on each CPU too). The table must hold every row and ratio with numbers; an unknown code
+# and --each-cpu with one CPU are refused before anything runs.
 #   speed_peers_test.sh SPEED_PEERS_SH DEM_BENCH CASE
 set -euo pipefail
 script=$1; bench=$2; case_file=$3
@@ -45,7 +45,10 @@ need "dem 1 thread, second CPU / first +median"
 need "dem-noaudit / dem, 1 thread\(s\) / rank\(s\) +median"
 if [[ $codes == *lammps* ]]; then
   need "lammps +1"
+  need "lammps@cpu2 +1"
   need "dem / lammps, 1 thread\(s\) / rank\(s\) +median"
+  need "lammps 2 / lammps 1 rank +median"
+  need "lammps 2 / lammps 1 rank on the slower CPU +median"
 fi
 grep -q "200 steps" "$table" || fail "the table does not give the steps"
 echo "speed_peers.sh: table complete ($codes)"
