@@ -1,10 +1,12 @@
 #include "dem/simulation.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <chrono>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <cmath>
 #include <span>
@@ -914,6 +916,19 @@ void Simulation::step(std::uint64_t count) {
     int escaped = 0;
   };
   std::vector<Partial> partial(threads);
+  // The blocks' sums in block order, carried from thread to thread after the kicks: thread t
+  // adds its blocks to what thread t - 1 handed on, and the last thread holds the totals. The
+  // additions are the ones a single pass over block_sums makes, in the same order, so the bits
+  // do not change; but each thread's block sums stay in its own cache. (While the main thread
+  // read them all after the region, each of another thread's block writes first had to take
+  // its line back from the main thread's cache: that thread's kicks took 10 % longer;
+  // docs/performance.md, sixteenth session.)
+  struct alignas(64) Carried {
+    double normal_work[2] = {0, 0}, tangential_work[2] = {0, 0};
+    double momentum_x = 0, momentum_y = 0, momentum_z = 0;
+    std::atomic<std::uint64_t> kick_pass{0};  // the pass (step of this call, from 1) it holds
+  };
+  std::unique_ptr<Carried[]> carried(new Carried[threads]);
   // Thread t's grains in the kick: whole blocks, from the block of its first force row (or of
   // its share of the grains when there are no rows yet) to the next thread's.
   auto share_begin = [&](unsigned t, bool by_rows) -> std::size_t {
@@ -1109,20 +1124,45 @@ void Simulation::step(std::uint64_t count) {
     else
       uniform ? run.template operator()<false, true>() : run.template operator()<false, false>();
   };
-  // The totals of a pass once every thread has done its blocks.
-  auto totals = [&]<int kKicks, bool kDrift>() {
-    Partial total;
-    for (std::size_t b = 0; b < blocks; ++b) {
+  // Adds the sums of blocks [from, to) to `sum` (a Partial or a Carried), in block order.
+  auto add_blocks = [&]<int kKicks, bool kDrift>(auto& sum, std::size_t from, std::size_t to) {
+    for (std::size_t b = from; b < to; ++b) {
       const double* const in = &block_sums[b * kBlockSums];
       for (int kick = 0; kick < kKicks; ++kick) {
-        total.normal_work[kick] += in[kNormal0 + kick];
-        total.tangential_work[kick] += in[kTangential0 + kick];
+        sum.normal_work[kick] += in[kNormal0 + kick];
+        sum.tangential_work[kick] += in[kTangential0 + kick];
       }
       if constexpr (kDrift) {
-        total.momentum_x += in[kMomentumX], total.momentum_y += in[kMomentumY];
-        total.momentum_z += in[kMomentumZ];
+        sum.momentum_x += in[kMomentumX], sum.momentum_y += in[kMomentumY];
+        sum.momentum_z += in[kMomentumZ];
       }
     }
+  };
+  // Thread t's kicks done (grains [a, b), whole blocks): its blocks' sums added to what thread
+  // t - 1 carried, handed on to thread t + 1. Waits for thread t - 1 only if it is still kicking.
+  auto carry_blocks = [&]<int kKicks, bool kDrift>(unsigned t, std::size_t a, std::size_t b,
+                                                   std::uint64_t kick_pass) {
+    Carried& out = carried[t];
+    if (t > 0) {
+      const Carried& in = carried[t - 1];
+      for (std::uint64_t seen = in.kick_pass.load(std::memory_order_acquire); seen != kick_pass;
+           seen = in.kick_pass.load(std::memory_order_acquire))
+        in.kick_pass.wait(seen, std::memory_order_acquire);
+      std::copy_n(in.normal_work, 2, out.normal_work), std::copy_n(in.tangential_work, 2, out.tangential_work);
+      out.momentum_x = in.momentum_x, out.momentum_y = in.momentum_y, out.momentum_z = in.momentum_z;
+    } else {
+      out.normal_work[0] = out.normal_work[1] = out.tangential_work[0] = out.tangential_work[1] = 0;
+      out.momentum_x = out.momentum_y = out.momentum_z = 0;
+    }
+    // a is a block's first grain unless the thread has none (a == b, perhaps n).
+    const std::size_t from = a / kBlock, to = a == b ? from : (b + kBlock - 1) / kBlock;
+    add_blocks.template operator()<kKicks, kDrift>(out, from, to);
+    out.kick_pass.store(kick_pass, std::memory_order_release);
+    if (t + 1 < threads) out.kick_pass.notify_one();
+  };
+  // The totals of a pass once every thread has done its blocks: `total` holds the blocks' sums
+  // (all of them added in block order), the threads' partials are reduced here.
+  auto finish = [&]<int kKicks, bool kDrift>(Partial total) {
     for (const Partial& p : partial) {
       total.check += p.check;
       total.dx_min = std::min(total.dx_min, p.dx_min), total.dx_max = std::max(total.dx_max, p.dx_max);
@@ -1134,6 +1174,19 @@ void Simulation::step(std::uint64_t count) {
       m.add_tangential_loss(-0.25 * dt * total.tangential_work[kick]);
     }
     return total;
+  };
+  auto totals = [&]<int kKicks, bool kDrift>() {
+    Partial total;
+    add_blocks.template operator()<kKicks, kDrift>(total, 0, blocks);
+    return finish.template operator()<kKicks, kDrift>(total);
+  };
+  // The totals of a pass whose blocks' sums the threads carried (carry_blocks).
+  auto carried_totals = [&]<int kKicks, bool kDrift>() {
+    Partial total;
+    const Carried& c = carried[threads - 1];
+    std::copy_n(c.normal_work, 2, total.normal_work), std::copy_n(c.tangential_work, 2, total.tangential_work);
+    total.momentum_x = c.momentum_x, total.momentum_y = c.momentum_y, total.momentum_z = c.momentum_z;
+    return finish.template operator()<kKicks, kDrift>(total);
   };
   auto pass = [&]<int kKicks, bool kDrift>() {
     for_threads([&](Partial& p, std::size_t a, std::size_t b) {
@@ -1251,10 +1304,13 @@ void Simulation::step(std::uint64_t count) {
         deepest = std::max(deepest, m.sums[u].deepest), contacts += m.sums[u].contacts;
       if (must_stop(deepest, contacts)) return;
       const std::size_t a = share_begin(t, true), b = std::max(a, share_begin(t + 1, true));
-      if (last)
+      if (last) {
         advance_range.template operator()<1, false>(partial[t], a, b);
-      else
+        carry_blocks.template operator()<1, false>(t, a, b, s + 1);
+      } else {
         advance_range.template operator()<2, true>(partial[t], a, b);
+        carry_blocks.template operator()<2, true>(t, a, b, s + 1);
+      }
     };
     compute_forces(/*advance=*/true, kick_after_forces);
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
@@ -1263,7 +1319,7 @@ void Simulation::step(std::uint64_t count) {
     if (must_stop(m.deepest_overlap, m.contacts))  // dt beyond a limit no open contact has
       moved = last ? pass.template operator()<1, false>() : pass.template operator()<2, true>();
     else
-      moved = last ? totals.template operator()<1, false>() : totals.template operator()<2, true>();
+      moved = last ? carried_totals.template operator()<1, false>() : carried_totals.template operator()<2, true>();
     m.loads_are_weights = !last;  // the kicks of a pass that drifts left the weights
     if (!std::isfinite(moved.check)) report_escape();
   }
