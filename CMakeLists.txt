@@ -33,6 +33,11 @@ elseif(NOT DEM_SIMD STREQUAL "portable")
                       "x86-64-v4 or dispatch")
 endif()
 add_compile_options(-Wall -Wextra)
+# The engine's eight-lane vectors (engine/src/lanes.hpp) are passed by value only between its
+# own inline functions, never across a library boundary, so the ABI note on every such call
+# below AVX-512 says nothing; clang prints it with each instantiation's whole backtrace, and in
+# the portable (ThreadSanitizer) build of the kick's kernels that grew to gigabytes of output.
+add_compile_options(-Wno-psabi)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(HDF5 REQUIRED COMPONENTS C CXX)

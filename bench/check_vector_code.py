@@ -8,8 +8,8 @@ a build's dem-bench, or of the engine library of a dispatching build's x86-64-v4
 (lib/glibc-hwcaps/x86-64-v4/libdem_engine.so.0), (objdump -d -C) and counts, per function, the instructions that use zmm
 registers. On an AVX-512 build (any zmm in the engine's force loop), it requires:
 
-  - every kick/drift pass that drifts (Simulation::step's per-range lambda, operator()<...,
-    true>): at least --kick-min zmm instructions (1,100-1,660 at the end of the eighth session,
+  - every kick/drift pass that drifts (Simulation::step's per-range kernel, operator()<rotation,
+    uniform, audit, kicks, true, speed>): at least --kick-min zmm instructions (1,100-1,660 at the end of the eighth session,
     694-1,662 with the energy audit off; 5-27 when the loop had fallen back to scalar, 89-91
     with it forced scalar, `omp simd safelen(1)`: the loads' transposition's intrinsics; since
     the twelfth session the pass is written for eight lanes (Lanes8) and no longer unrolled
@@ -61,8 +61,10 @@ def main():
     a = p.parse_args()
     zmm, size = zmm_counts(a.binary)
 
+    # The kernel (six template arguments, the fifth kDrift), not the lambdas that dispatch to it.
     kick = re.compile(r"Simulation::step\(unsigned long\)::\{lambda\(dem::Simulation::step\(unsigned "
-                      r"long\)::Partial&, unsigned long, unsigned long\)#\d+\}::operator\(\)<.*, true>\(")
+                      r"long\)::Partial&, unsigned long, unsigned long\)#\d+\}::operator\(\)"
+                      r"<(true|false), (true|false), (true|false), [12], true, (true|false)>\(")
     kicks = [n for n in size if kick.search(n)]
     # The pair loop: per compute_forces_impl instantiation, its largest lambda.
     force_lambda = re.compile(r"^(dem::Simulation::compute_forces_impl<.*?>\(bool, .*?\))::"

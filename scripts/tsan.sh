@@ -8,9 +8,10 @@
 #
 # First a canary with a race on purpose must be reported; then the engine tests that run two
 # threads (force loop with its spills onto the other thread's grains, walls, the fused kick and
-# drift, neighbour-list rebuilds, threaded, and the partition after them, checkpoint and
-# resume) must run
-# without a report. Exit 0 only if both hold.
+# drift, with and without barriers between the threads (a thread kicking as soon as its own
+# grains are done), a deep overlap stopping the run before the kicks, neighbour-list rebuilds,
+# threaded, and the partition after them, checkpoint and resume) must run without a report.
+# Exit 0 only if both hold.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh --tsan
@@ -40,7 +41,7 @@ CC=clang CXX=clang++ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithD
     -DDEM_SIMD=portable -DCMAKE_CXX_FLAGS="-fsanitize=thread" \
     -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=thread" > "$build/configure.log"
 cmake --build "$build" --target engine_physics_tests engine_checkpoint_tests engine_unit_tests
-threaded_physics='Reproducibility.SameCaseTwiceIsBitwiseIdentical'
+threaded_physics='Reproducibility.SameCaseTwiceIsBitwiseIdentical:Reproducibility.TwoThreadsKickTheSameWithOrWithoutBarriers:Safety.DeepOverlapMidRunStopsBeforeTheKicksOnTwoThreads'
 threaded_checkpoint='Checkpoint.TwoThreadsResumeIsBitwiseIdentical'
 "$build/tests/engine/engine_physics_tests" --gtest_filter="$threaded_physics"
 "$build/tests/engine/engine_checkpoint_tests" --gtest_filter="$threaded_checkpoint"

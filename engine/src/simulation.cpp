@@ -11,6 +11,7 @@
 #include <cmath>
 #include <span>
 #include <sstream>
+#include <stdexcept>
 #include <type_traits>
 
 #ifdef _OPENMP
@@ -49,6 +50,24 @@ std::string describe(std::uint64_t step, double time) {
 // frequency of the contact: sqrt(k_n/m_eff) normally, sqrt(k_t/((2/7) m_eff)) tangentially for
 // a sticking spring with history. Beyond it, a contact's outcome is meaningless (a head-on
 // restitution of 0.97 comes out anywhere between 0.07 and 35) without anything non-finite.
+// Waits until `flag` holds `value` (an evaluation or a pass another thread publishes with a
+// release store). Spins first, as libgomp's barriers do by default: on these VMs a futex wake
+// costs the waking thread about 20 us (measured: the second thread's walls took 0.13 s instead
+// of 0.035 over 5,000 steps while it woke the other at every step); then sleeps
+// (std::atomic::wait), so that more threads than CPUs do not spin each other out.
+void wait_for(const std::atomic<std::uint64_t>& flag, std::uint64_t value) {
+  constexpr int kSpins = 1 << 16;  // a few hundred microseconds
+  for (int spin = 0; spin < kSpins; ++spin) {
+    if (flag.load(std::memory_order_acquire) == value) return;
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+  }
+  for (std::uint64_t seen = flag.load(std::memory_order_acquire); seen != value;
+       seen = flag.load(std::memory_order_acquire))
+    flag.wait(seen, std::memory_order_acquire);
+}
+
 double stability_limit(const MaterialPair& pair, double effective_mass) {
   const PairCoefficients c = pair.resolve(effective_mass);
   double limit = c.k_n > 0 ? 2 * std::sqrt(effective_mass / c.k_n) : HUGE_VAL;
@@ -164,10 +183,11 @@ struct Simulation::Impl {
   std::uint32_t deepest_i = 0, deepest_j = 0;  // j == UINT32_MAX - wall for a wall
 
   // Threads of the force loop (OpenMP). Thread t owns the rows [rows[t], rows[t+1]) of the
-  // half neighbour list (balanced by pair count at each rebuild) and the grains of that range:
-  // it writes their sums in place, and what its pairs give to grains beyond its range (j > i)
-  // into its spill, which the owners add after the loop in thread order. So the sums are the
-  // same run to run for a given thread count, without atomics.
+  // half neighbour list (balanced by pair count at each rebuild, on the kicks' 64-grain blocks)
+  // and the grains of that range: it writes their sums in place, and what its pairs give to
+  // grains beyond its range (j > i) into its spill, which the owners add after their walls in
+  // thread order. So the sums are the same run to run for a given thread count, without
+  // atomics on them.
   struct Spill {
     std::uint32_t begin = 0, size = 0;  // grains [begin, begin + size)
     std::vector<double> values;         // stride per grain, as Impl::loads
@@ -185,6 +205,14 @@ struct Simulation::Impl {
     std::chrono::steady_clock::time_point end;  // of the thread's kicks, in the last evaluation
   };
   std::vector<PhaseClock> phase_clocks;  // per thread (thread_phase_times())
+  // Per thread: the last force evaluation whose rows it has done, for the threads that add its
+  // spill without a barrier between (compute_forces_impl, after_every_thread false).
+  struct alignas(64) RowsDone {
+    std::atomic<std::uint64_t> evaluation{0};
+  };
+  std::unique_ptr<RowsDone[]> rows_done;
+  unsigned rows_done_threads = 0;
+  std::uint64_t evaluations = 0;  // those without a barrier, counted from 1
   std::vector<std::uint32_t> rows;
   std::vector<Spill> spills;
   std::vector<Sums> sums;
@@ -194,6 +222,7 @@ struct Simulation::Impl {
   using Batch = ContactBatch<256>;
   std::vector<std::unique_ptr<Batch>> batches;
   std::uint64_t partitioned_build = 0;
+  static constexpr std::uint32_t kRowBlock = 64;  // grains: the kick pass's block (step())
   void partition(std::size_t n, std::span<const std::uint32_t> offsets,
                  std::span<const std::uint32_t> partners) {
     partitioned_build = neighbors.builds();
@@ -203,7 +232,11 @@ struct Simulation::Impl {
     for (unsigned t = 1; t < threads; ++t) {
       const std::uint64_t target = pairs * t / threads;
       const auto it = std::lower_bound(offsets.begin(), offsets.begin() + n, target);
-      rows[t] = std::max(rows[t - 1], static_cast<std::uint32_t>(it - offsets.begin()));
+      // On the kicks' blocks: the thread that sums a grain's forces (its row and its walls)
+      // kicks it too, and may do so before the other threads are done (compute_forces_impl).
+      const std::uint32_t row = static_cast<std::uint32_t>(it - offsets.begin());
+      const std::uint32_t on_block = (row + kRowBlock / 2) / kRowBlock * kRowBlock;
+      rows[t] = std::max(rows[t - 1], std::min(on_block, static_cast<std::uint32_t>(n)));
     }
     spills.resize(threads);
     sums.resize(threads);
@@ -301,6 +334,7 @@ NeighborBuildWork Simulation::neighbor_build_work() const { return impl_->neighb
 std::span<const std::uint32_t> Simulation::grain_ids() const { return impl_->ids; }
 std::size_t Simulation::place_of(std::uint32_t id) const { return impl_->places.at(id); }
 std::size_t Simulation::contact_count() const { return impl_->contacts; }
+double Simulation::deepest_overlap() const { return impl_->deepest_overlap; }
 
 std::vector<Simulation::ThreadPhaseTimes> Simulation::thread_phase_times() const {
   std::vector<ThreadPhaseTimes> out;
@@ -429,7 +463,7 @@ Simulation::PairSprings Simulation::reorder_grains() {
 
 template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction,
           bool kAudit, typename AfterForces>
-void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
+void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, bool after_every_thread) {
   using L = LoadLayout<kAudit>;
   constexpr int kStride = L::kStride;
   GrainArrays& g = grains_;
@@ -732,19 +766,30 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
   };
 
   // What earlier threads spilled onto this thread's grains, in thread order: the sums are the
-  // same run to run for a given thread count.
-  auto gather = [&](unsigned t) {
+  // same run to run for a given thread count. Without a barrier before (evaluation > 0), each
+  // spill is waited for until its thread's rows are done: the seconds waited are returned.
+  auto gather = [&](unsigned t, std::uint64_t evaluation) {
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
+    double waited = 0;
     for (unsigned u = 0; u < t; ++u) {
       const Impl::Spill& s = m.spills[u];
       const std::uint32_t lo = std::max(first, s.begin);
       const std::uint32_t hi = std::min<std::uint32_t>(end, s.begin + s.size);
       if (lo >= hi) continue;
+      if (evaluation > 0) {
+        const std::atomic<std::uint64_t>& done = m.rows_done[u].evaluation;
+        if (done.load(std::memory_order_acquire) != evaluation) {
+          const auto from = std::chrono::steady_clock::now();
+          wait_for(done, evaluation);
+          waited += std::chrono::duration<double>(std::chrono::steady_clock::now() - from).count();
+        }
+      }
       double* const to = loads + std::size_t{lo} * kStride;
       const double* const from = s.values.data() + std::size_t{lo - s.begin} * kStride;
       const std::size_t count = std::size_t{hi - lo} * kStride;
       for (std::size_t c = 0; c < count; ++c) to[c] += from[c];
     }
+    return waited;
   };
 
   // Each phase timed per thread (a few clock reads a step) when there are several:
@@ -755,27 +800,53 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces) {
     return std::chrono::duration<double>(to - from).count();
   };
   if (threads > 1) {
+    // Each grain's sum: its rows' and its own row's contributions, its walls, then the spills
+    // of earlier threads, in thread order, in both forms of the region below (the same bits
+    // whichever runs).
+    const std::uint64_t evaluation = after_every_thread ? 0 : ++m.evaluations;
+    if (m.rows_done_threads != threads) {
+      m.rows_done.reset(new Impl::RowsDone[threads]);
+      m.rows_done_threads = threads;
+    }
 #ifdef _OPENMP
 #pragma omp parallel num_threads(threads)
     {
       const unsigned t = static_cast<unsigned>(omp_get_thread_num());
       Impl::PhaseClock& clock = m.phase_clocks[t];
+      ThreadPhaseTimes& times = clock.times;
       const Clock::time_point start = Clock::now();
       body(t);
       const Clock::time_point rows_done = Clock::now();
+      times.rows += seconds(start, rows_done);
+      if (after_every_thread) {
 #pragma omp barrier
-      const Clock::time_point walls_start = Clock::now();
-      gather(t);
-      walls(t);
-      const Clock::time_point walls_done = Clock::now();
+        const Clock::time_point walls_start = Clock::now();
+        walls(t);
+        gather(t, 0);
+        const Clock::time_point walls_done = Clock::now();
 #pragma omp barrier
-      const Clock::time_point kicks_start = Clock::now();
-      after_forces(t);
-      clock.end = Clock::now();
-      ThreadPhaseTimes& times = clock.times;
-      times.rows += seconds(start, rows_done), times.wait_rows += seconds(rows_done, walls_start);
-      times.walls += seconds(walls_start, walls_done), times.wait_walls += seconds(walls_done, kicks_start);
-      times.kicks += seconds(kicks_start, clock.end);
+        const Clock::time_point kicks_start = Clock::now();
+        times.wait_rows += seconds(rows_done, walls_start), times.walls += seconds(walls_start, walls_done);
+        times.wait_walls += seconds(walls_done, kicks_start);
+        after_forces(t);
+        clock.end = Clock::now();
+        times.kicks += seconds(kicks_start, clock.end);
+      } else {
+        // No barrier: thread t's grains are final once its walls and the spills onto them are.
+        // Nothing else of this evaluation is read before the region's end: the rows of a
+        // thread read only grains from its first row on, whose owners wait for its spill (its
+        // range holds every partner beyond its rows) before they kick.
+        Impl::RowsDone& done = m.rows_done[t];
+        done.evaluation.store(evaluation, std::memory_order_release);
+        done.evaluation.notify_all();
+        walls(t);
+        const double waited = gather(t, evaluation);
+        const Clock::time_point kicks_start = Clock::now();
+        times.wait_rows += waited, times.walls += seconds(rows_done, kicks_start) - waited;
+        after_forces(t);
+        clock.end = Clock::now();
+        times.kicks += seconds(kicks_start, clock.end);
+      }
     }
 #endif
     const Clock::time_point region_done = Clock::now();
@@ -819,7 +890,7 @@ void Simulation::compute_forces(bool advance) {
 }
 
 template <typename AfterForces>
-void Simulation::compute_forces(bool advance, AfterForces&& after_forces) {
+void Simulation::compute_forces(bool advance, AfterForces&& after_forces, bool after_every_thread) {
   // One kernel per combination the scene needs, chosen here, not inside the contact loop: a
   // frictionless pair type computes no tangential force, history or torque; a run without the
   // energy audit keeps no dissipative or tangential sums per grain.
@@ -830,18 +901,18 @@ void Simulation::compute_forces(bool advance, AfterForces&& after_forces) {
   const int which = (gg ? 8 : 0) | (fg ? 4 : 0) | (gw ? 2 : 0) | (fw ? 1 : 0);
   auto with_audit = [&]<bool kAudit>() {
     switch (which) {
-      case 15: return compute_forces_impl<kHistory, true, kHistory, true, kAudit>(advance, after_forces);
-      case 14: return compute_forces_impl<kHistory, true, kHistory, false, kAudit>(advance, after_forces);
-      case 13: return compute_forces_impl<kHistory, true, kViscous, true, kAudit>(advance, after_forces);
-      case 12: return compute_forces_impl<kHistory, true, kViscous, false, kAudit>(advance, after_forces);
-      case 11: case 3: return compute_forces_impl<kHistory, false, kHistory, true, kAudit>(advance, after_forces);
-      case 10: case 2: return compute_forces_impl<kHistory, false, kHistory, false, kAudit>(advance, after_forces);
-      case 9: case 1: return compute_forces_impl<kHistory, false, kViscous, true, kAudit>(advance, after_forces);
-      case 8: case 0: return compute_forces_impl<kHistory, false, kViscous, false, kAudit>(advance, after_forces);
-      case 7: return compute_forces_impl<kViscous, true, kHistory, true, kAudit>(advance, after_forces);
-      case 6: return compute_forces_impl<kViscous, true, kHistory, false, kAudit>(advance, after_forces);
-      case 5: return compute_forces_impl<kViscous, true, kViscous, true, kAudit>(advance, after_forces);
-      default: return compute_forces_impl<kViscous, true, kViscous, false, kAudit>(advance, after_forces);  // 4
+      case 15: return compute_forces_impl<kHistory, true, kHistory, true, kAudit>(advance, after_forces, after_every_thread);
+      case 14: return compute_forces_impl<kHistory, true, kHistory, false, kAudit>(advance, after_forces, after_every_thread);
+      case 13: return compute_forces_impl<kHistory, true, kViscous, true, kAudit>(advance, after_forces, after_every_thread);
+      case 12: return compute_forces_impl<kHistory, true, kViscous, false, kAudit>(advance, after_forces, after_every_thread);
+      case 11: case 3: return compute_forces_impl<kHistory, false, kHistory, true, kAudit>(advance, after_forces, after_every_thread);
+      case 10: case 2: return compute_forces_impl<kHistory, false, kHistory, false, kAudit>(advance, after_forces, after_every_thread);
+      case 9: case 1: return compute_forces_impl<kHistory, false, kViscous, true, kAudit>(advance, after_forces, after_every_thread);
+      case 8: case 0: return compute_forces_impl<kHistory, false, kViscous, false, kAudit>(advance, after_forces, after_every_thread);
+      case 7: return compute_forces_impl<kViscous, true, kHistory, true, kAudit>(advance, after_forces, after_every_thread);
+      case 6: return compute_forces_impl<kViscous, true, kHistory, false, kAudit>(advance, after_forces, after_every_thread);
+      case 5: return compute_forces_impl<kViscous, true, kViscous, true, kAudit>(advance, after_forces, after_every_thread);
+      default: return compute_forces_impl<kViscous, true, kViscous, false, kAudit>(advance, after_forces, after_every_thread);  // 4
     }
   };
   scene_.energy_audit ? with_audit.template operator()<true>() : with_audit.template operator()<false>();
@@ -896,7 +967,7 @@ void Simulation::step(std::uint64_t count) {
   // parallel region (after_forces): one fork per step, and the loads it kicks with are the ones
   // it has just summed, still in its cache.
   const unsigned threads = m.threads;
-  constexpr std::size_t kBlock = 64;
+  constexpr std::size_t kBlock = Impl::kRowBlock;
   // Per block: the normal and tangential works of each half kick, the momentum after the drift.
   enum : std::size_t { kNormal0, kNormal1, kTangential0, kTangential1, kMomentumX, kMomentumY,
                        kMomentumZ, kBlockSums };
@@ -914,6 +985,10 @@ void Simulation::step(std::uint64_t count) {
     double dx_min = std::numeric_limits<double>::infinity();
     double dx_max = -std::numeric_limits<double>::infinity(), dyz2_max = 0;
     int escaped = 0;
+    // The largest squared speed of the drift, gD (NaN if a velocity is): how far any overlap
+    // can grow before the next force evaluation (cannot_stop below). Tracked only for several
+    // threads.
+    double speed2_max = 0;
   };
   std::vector<Partial> partial(threads);
   // The blocks' sums in block order, carried from thread to thread after the kicks: thread t
@@ -929,13 +1004,14 @@ void Simulation::step(std::uint64_t count) {
     std::atomic<std::uint64_t> kick_pass{0};  // the pass (step of this call, from 1) it holds
   };
   std::unique_ptr<Carried[]> carried(new Carried[threads]);
-  // Thread t's grains in the kick: whole blocks, from the block of its first force row (or of
-  // its share of the grains when there are no rows yet) to the next thread's.
+  // Thread t's grains in the kick: whole blocks, from its first force row (Impl::partition puts
+  // it on a block, or at n) or, when there are no rows yet, from its share of the grains, to the
+  // next thread's.
   auto share_begin = [&](unsigned t, bool by_rows) -> std::size_t {
     if (t == 0) return 0;
     if (t >= threads) return n;
-    const std::size_t at = by_rows ? std::size_t{m.rows[t]} : n * t / threads;
-    return std::min(n, at / kBlock * kBlock);
+    if (by_rows) return m.rows[t];
+    return std::min(n, n * t / threads / kBlock * kBlock);
   };
   auto for_threads = [&](auto&& range_body) {
     auto run = [&](unsigned t) {
@@ -955,7 +1031,7 @@ void Simulation::step(std::uint64_t count) {
   // kKicks half kicks (1 or 2) then, if kDrift, a drift. kUniform: all grains alike (the mass
   // is a function of the diameter), so their mass and inertia are scalars, not arrays to read.
   const bool uniform = m.monodisperse && n > 0;
-  auto advance = [&]<bool kRotation, bool kUniform, bool kAudit, int kKicks, bool kDrift>(
+  auto advance = [&]<bool kRotation, bool kUniform, bool kAudit, int kKicks, bool kDrift, bool kSpeed>(
                      Partial& p, std::size_t first, std::size_t end) {
     using L = LoadLayout<kAudit>;
     constexpr int kStride = L::kStride;
@@ -993,6 +1069,7 @@ void Simulation::step(std::uint64_t count) {
     // What the pass reduces over all grains, lane by lane (lane q mod 8 for the grains past
     // the last eight of a block), then over the lanes.
     Lanes8 checks{}, dx_mins = splat<Lanes8>(dx_min), dx_maxs = splat<Lanes8>(dx_max), dyz2_maxs{};
+    [[maybe_unused]] Lanes8 speed2_maxs{};
     Mask8 outside{};
     for (std::size_t b0 = first; b0 < end; b0 += kBlock) {
       const std::size_t size = std::min(kBlock, end - b0);
@@ -1077,15 +1154,20 @@ void Simulation::step(std::uint64_t count) {
           const T dx = nearest_image(xn - load_as<T>(x_built + i), period);
           const T dy = yn - load_as<T>(y_built + i), dz = zn - load_as<T>(z_built + i);
           const T dyz2 = dy * dy + dz * dz;
+          [[maybe_unused]] const T speed2 = kSpeed ? ux * ux + uy * uy + uz * uz : T{};
           if constexpr (kIsLanes<T>) {
             outside = outside | ~inside;
             dx_mins = select(dx < dx_mins, dx, dx_mins), dx_maxs = select(dx_maxs < dx, dx, dx_maxs);
             dyz2_maxs = select(dyz2_maxs < dyz2, dyz2, dyz2_maxs);
+            // Written so that a NaN speed is kept.
+            if constexpr (kSpeed) speed2_maxs = select(!(speed2 <= speed2_maxs), speed2, speed2_maxs);
           } else {
             const std::size_t l = q & 7;
             if (!inside) outside[l] = -1;
             dx_mins[l] = std::min(dx_mins[l], dx), dx_maxs[l] = std::max(dx_maxs[l], dx);
             dyz2_maxs[l] = std::max(dyz2_maxs[l], dyz2);
+            if constexpr (kSpeed)
+              if (!(speed2 <= speed2_maxs[l])) speed2_maxs[l] = speed2;
           }
         }
         if constexpr (kDrift && kInRegisters) to_weights(i, kIsLanes<T> ? 8 : 1);
@@ -1102,22 +1184,29 @@ void Simulation::step(std::uint64_t count) {
       if constexpr (kDrift)
         out[kMomentumX] = mx.total(), out[kMomentumY] = my.total(), out[kMomentumZ] = mz.total();
     }
+    double speed2_max = 0;
     for (int l = 0; l < 8; ++l) {
       check += checks[l];
       dx_min = std::min(dx_min, dx_mins[l]), dx_max = std::max(dx_max, dx_maxs[l]);
       dyz2_max = std::max(dyz2_max, dyz2_maxs[l]);
       escaped |= outside[l] != 0;
+      if (!(speed2_maxs[l] <= speed2_max)) speed2_max = speed2_maxs[l];
     }
-    p = Partial{{0, 0}, {0, 0}, check, 0, 0, 0, dx_min, dx_max, dyz2_max, escaped};
+    p = Partial{{0, 0}, {0, 0}, check, 0, 0, 0, dx_min, dx_max, dyz2_max, escaped, speed2_max};
   };
   // One thread's blocks of a pass, with the kernel the scene needs.
   const bool audit = scene_.energy_audit;
+  // A pass that drifts measures the grains' largest speed when there are several threads.
+  const bool track_speed = threads > 1;
   auto advance_range = [&]<int kKicks, bool kDrift>(Partial& p, std::size_t a, std::size_t b) {
     auto run = [&]<bool kRotation, bool kUniform>() {
-      if (audit)
-        advance.template operator()<kRotation, kUniform, true, kKicks, kDrift>(p, a, b);
-      else
-        advance.template operator()<kRotation, kUniform, false, kKicks, kDrift>(p, a, b);
+      auto with_speed = [&]<bool kAudit>() {
+        if (kDrift && track_speed)
+          advance.template operator()<kRotation, kUniform, kAudit, kKicks, kDrift, kDrift>(p, a, b);
+        else
+          advance.template operator()<kRotation, kUniform, kAudit, kKicks, kDrift, false>(p, a, b);
+      };
+      audit ? with_speed.template operator()<true>() : with_speed.template operator()<false>();
     };
     if (rotation)
       uniform ? run.template operator()<true, true>() : run.template operator()<true, false>();
@@ -1145,9 +1234,7 @@ void Simulation::step(std::uint64_t count) {
     Carried& out = carried[t];
     if (t > 0) {
       const Carried& in = carried[t - 1];
-      for (std::uint64_t seen = in.kick_pass.load(std::memory_order_acquire); seen != kick_pass;
-           seen = in.kick_pass.load(std::memory_order_acquire))
-        in.kick_pass.wait(seen, std::memory_order_acquire);
+      wait_for(in.kick_pass, kick_pass);
       std::copy_n(in.normal_work, 2, out.normal_work), std::copy_n(in.tangential_work, 2, out.tangential_work);
       out.momentum_x = in.momentum_x, out.momentum_y = in.momentum_y, out.momentum_z = in.momentum_z;
     } else {
@@ -1164,6 +1251,7 @@ void Simulation::step(std::uint64_t count) {
   // (all of them added in block order), the threads' partials are reduced here.
   auto finish = [&]<int kKicks, bool kDrift>(Partial total) {
     for (const Partial& p : partial) {
+      if (!(p.speed2_max <= total.speed2_max)) total.speed2_max = p.speed2_max;
       total.check += p.check;
       total.dx_min = std::min(total.dx_min, p.dx_min), total.dx_max = std::max(total.dx_max, p.dx_max);
       total.dyz2_max = std::max(total.dyz2_max, p.dyz2_max);
@@ -1240,6 +1328,7 @@ void Simulation::step(std::uint64_t count) {
   };
 
   if (count == 0) return;
+  const double min_radius = n ? *std::min_element(g.radius.begin(), g.radius.end()) : 1.0;  // D
   // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
   Partial moved = pass.template operator()<1, true>();
   m.loads_are_weights = true;
@@ -1295,14 +1384,26 @@ void Simulation::step(std::uint64_t count) {
       m.neighbors.release_previous();
     }
     // The forces, then on each thread the closing half kick of its blocks (and the next step's
-    // opening one and drift), unless the evaluation must stop the run.
+    // opening one and drift), unless the evaluation must stop the run. Whether it can is known
+    // before it, most steps: no overlap (a fraction of the pair's reach, at least 2 R_min; a
+    // wall's, of 2 R) has grown by more than dt (|u_i| + |u_j|) / (2 R_min) <= dt u_max / R_min
+    // in the drift since the last evaluation, which had none deeper than deepest_overlap (a
+    // pair that touched no one then had none). Then no thread waits for the others' deepest
+    // overlaps before kicking: each kicks once its own grains' forces are done. (The margins
+    // cover the rounding of the overlaps' fractions; a NaN speed fails the test.)
     const bool last = s + 1 == count;
+    const double overlap_growth = dt * std::sqrt(moved.speed2_max) / min_radius;
+    const bool cannot_stop = threads > 1 && dt <= m.dt_limit_grain && dt <= m.dt_limit_wall &&
+                             (m.deepest_overlap + overlap_growth) * (1 + 1e-9) + 1e-12 <=
+                                 scene_.max_overlap_fraction;
     auto kick_after_forces = [&](unsigned t) {
-      double deepest = 0;
-      std::size_t contacts = 0;
-      for (unsigned u = 0; u < threads; ++u)
-        deepest = std::max(deepest, m.sums[u].deepest), contacts += m.sums[u].contacts;
-      if (must_stop(deepest, contacts)) return;
+      if (!cannot_stop) {
+        double deepest = 0;
+        std::size_t contacts = 0;
+        for (unsigned u = 0; u < threads; ++u)
+          deepest = std::max(deepest, m.sums[u].deepest), contacts += m.sums[u].contacts;
+        if (must_stop(deepest, contacts)) return;
+      }
       const std::size_t a = share_begin(t, true), b = std::max(a, share_begin(t + 1, true));
       if (last) {
         advance_range.template operator()<1, false>(partial[t], a, b);
@@ -1312,7 +1413,10 @@ void Simulation::step(std::uint64_t count) {
         carry_blocks.template operator()<2, true>(t, a, b, s + 1);
       }
     };
-    compute_forces(/*advance=*/true, kick_after_forces);
+    compute_forces(/*advance=*/true, kick_after_forces, /*after_every_thread=*/!cannot_stop);
+    if (cannot_stop && must_stop(m.deepest_overlap, m.contacts))
+      throw std::logic_error(describe(step_, time()) + ": the kicks ran on a bound of the overlaps' growth that failed (deepest overlap " +
+                             std::to_string(m.deepest_overlap) + " of the reach): an engine defect");
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
     if (m.contacts > 0 && (dt > m.dt_limit_grain || dt > m.dt_limit_wall)) check_stability_limit();
     // Non-finite forces show up in the kick's velocities, in the step that produced them.

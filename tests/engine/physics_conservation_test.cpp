@@ -238,6 +238,50 @@ TEST(Reproducibility, SameCaseTwiceIsBitwiseIdentical) {
   }
 }
 
+// Two threads kick each one as soon as its own grains' forces are done in the steps where no
+// overlap can pass the limit (Scene::max_overlap_fraction; the bound is the last evaluation's
+// deepest overlap plus its largest growth in one drift), and behind barriers, once every
+// thread's deepest overlap is known, in the others. The two forms must give the same bits. With
+// the limit set to the run's own deepest overlap, the steps near it take the barriers (their
+// bound reaches the limit) and the run still never stops; with the default limit (0.3) every
+// step kicks at once. The bed slides over the base at 20 D per time unit on top of its flow
+// (the bound, dt u_max / R_min, is then 0.004 of the reach a step, above the run's deepest
+// overlap: the second run takes the barriers at every step), under 50 g, so that the grains
+// of one thread that the other's rows touch also press on the base: their spills and walls
+// are added in the same order in both forms (summed the other way round in the barriers' form,
+// checked, the runs differ). Each step a call of its own, so that every evaluation's deepest
+// overlap is seen.
+TEST(Reproducibility, TwoThreadsKickTheSameWithOrWithoutBarriers) {
+  constexpr int kSteps = 1500;
+  Scene s = flowing_bed_scene();
+  s.threads = 2;
+  for (GrainInit& g : s.initial_grains) g.velocity.x() += 20;
+  s.gravity *= 50;
+  // Which form ran: only the barriers' form waits between the walls and the kicks (the start
+  // state's evaluation, in the constructor, always takes it).
+  auto waited = [](const Simulation& sim) {
+    double sum = 0;
+    for (const auto& p : sim.thread_phase_times()) sum += p.wait_walls;
+    return sum;
+  };
+  Simulation at_once(s);
+  const double at_once_start = waited(at_once);
+  double deepest = at_once.deepest_overlap();
+  for (int k = 0; k < kSteps; ++k) at_once.step(1), deepest = std::max(deepest, at_once.deepest_overlap());
+  ASSERT_GT(deepest, 0.0);
+  ASSERT_LT(deepest, s.max_overlap_fraction);
+  s.max_overlap_fraction = deepest;
+  Simulation behind_barriers(s);
+  const double behind_barriers_start = waited(behind_barriers);
+  for (int k = 0; k < kSteps; ++k) behind_barriers.step(1);
+  EXPECT_TRUE(bitwise_equal(at_once.grain_states(), behind_barriers.grain_states()));
+  const EnergyAudit a = at_once.energy(), b = behind_barriers.energy();
+  EXPECT_EQ(std::bit_cast<std::uint64_t>(a.residual), std::bit_cast<std::uint64_t>(b.residual));
+  EXPECT_EQ(std::bit_cast<std::uint64_t>(a.dissipated_sliding), std::bit_cast<std::uint64_t>(b.dissipated_sliding));
+  EXPECT_EQ(waited(at_once), at_once_start);
+  EXPECT_GT(waited(behind_barriers), behind_barriers_start);
+}
+
 TEST(Reproducibility, RandomStartIsReproducibleFromTheSeed) {
   Scene s;
   s.length = 8;

@@ -48,6 +48,47 @@ TEST(Safety, DeepOverlapAtStartFailsAtTheFirstStep) {
   EXPECT_EQ(f.recorder.samples.size(), 1u);  // the start state's sample only
 }
 
+// Two grains meet head on at 100 D per time unit each, so their overlap passes the limit (0.3
+// of the reach) mid-run, steps after they touch. On two threads (a grain each: the first's
+// row gives the second its force through the spill) the run must stop at the same step as on
+// one, with the same message, and in the same state, bit for bit: the one the deep overlap was
+// found in, not kicked (the steps before it bound the overlaps' growth and kick at once; that
+// one must not).
+TEST(Safety, DeepOverlapMidRunStopsBeforeTheKicksOnTwoThreads) {
+  Failure f[2];
+  std::vector<GrainInit> at_failure[2];
+  for (unsigned threads : {1u, 2u}) {
+    Scene s = test::empty_scene();
+    s.initial_grains = {test::grain(Vec3(9, 10, 10), Vec3(100, 0, 0)),
+                        test::grain(Vec3(11, 10, 10), Vec3(-100, 0, 0))};
+    s.duration = 0.02;
+    s.sample_interval = 1e-3;
+    s.threads = threads;
+    Simulation sim(s);
+    test::Recorder& recorder = f[threads - 1].recorder;
+    Observer* obs[] = {&recorder};
+    f[threads - 1].outcome = sim.run(obs);
+    at_failure[threads - 1] = sim.grain_states();
+  }
+  std::cout << f[1].outcome.message << "\n";
+  EXPECT_EQ(f[0].outcome.end, RunEnd::kFailed);
+  EXPECT_EQ(f[1].outcome.end, RunEnd::kFailed);
+  expect_message_has(f[1].outcome.message, "overlap");
+  EXPECT_EQ(f[0].outcome.message, f[1].outcome.message);
+  EXPECT_EQ(f[0].recorder.samples.size(), f[1].recorder.samples.size());
+  EXPECT_GT(f[1].recorder.samples.size(), 2u);  // mid-run, not at the start
+  ASSERT_EQ(at_failure[0].size(), 2u);
+  ASSERT_EQ(at_failure[1].size(), 2u);
+  for (int i = 0; i < 2; ++i)
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_EQ(at_failure[0][i].position[c], at_failure[1][i].position[c]) << "grain " << i;
+      EXPECT_EQ(at_failure[0][i].velocity[c], at_failure[1][i].velocity[c]) << "grain " << i;
+    }
+  // Not kicked: the approach speed is still most of what it was (a kick on the deep overlap's
+  // force would have taken a good part of it).
+  EXPECT_LT(at_failure[1][0].position.x(), at_failure[1][1].position.x());
+}
+
 TEST(Safety, NonFiniteStartStateIsRefusedNamingTheGrain) {
   Scene s = test::empty_scene();
   for (int i = 0; i < 5; ++i) s.initial_grains.push_back(test::grain(Vec3(2 + 2 * i, 10, 10)));

@@ -99,6 +99,10 @@ class Simulation {
   // The skin of the current neighbour list, D (Scene::neighbor_skin_min: it may adapt).
   double neighbor_skin() const;
   std::size_t contact_count() const;
+  // The deepest overlap of the last force evaluation, as a fraction of the pair's reach (the
+  // sum of the radii; a wall contact's: the grain's diameter): what Scene::max_overlap_fraction
+  // bounds.
+  double deepest_overlap() const;
   // The work of the last neighbour-list build (for a given thread count, a function of the
   // positions it was built from).
   NeighborBuildWork neighbor_build_work() const;
@@ -126,12 +130,15 @@ class Simulation {
   struct Impl;
   void compute_forces(bool advance);
   template <typename AfterForces>
-  void compute_forces(bool advance, AfterForces&& after_forces);
-  // after_forces(t) runs on each thread t once every force of the evaluation is final (all
-  // threads' spills and walls added), inside the same parallel region: step() kicks there.
+  void compute_forces(bool advance, AfterForces&& after_forces, bool after_every_thread = true);
+  // after_forces(t) runs on each thread t inside the same parallel region (step() kicks there):
+  // once every force of the evaluation is final (all threads' rows, spills and walls), or, if
+  // not after_every_thread, as soon as thread t's own grains' forces are (its rows and walls,
+  // and the spills of the threads whose rows reach its grains): then after_forces(t) must read
+  // nothing of the evaluation but thread t's grains.
   template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction,
             bool kAudit, typename AfterForces>
-  void compute_forces_impl(bool advance, AfterForces&& after_forces);
+  void compute_forces_impl(bool advance, AfterForces&& after_forces, bool after_every_thread);
   void carry_contact_history();
   void carry_springs(std::span<const std::uint32_t> old_offsets,
                      std::span<const std::uint32_t> old_partners, std::span<const double> old_x,
