@@ -11,7 +11,6 @@
 #include <cmath>
 #include <span>
 #include <sstream>
-#include <stdexcept>
 #include <type_traits>
 
 #ifdef _OPENMP
@@ -46,10 +45,6 @@ std::string describe(std::uint64_t step, double time) {
   return s.str();
 }
 
-// Velocity-Verlet integrates a linear contact stably only for dt < 2/omega, omega the highest
-// frequency of the contact: sqrt(k_n/m_eff) normally, sqrt(k_t/((2/7) m_eff)) tangentially for
-// a sticking spring with history. Beyond it, a contact's outcome is meaningless (a head-on
-// restitution of 0.97 comes out anywhere between 0.07 and 35) without anything non-finite.
 // Waits until `flag` holds `value` (an evaluation or a pass another thread publishes with a
 // release store). Spins first, as libgomp's barriers do by default: on these VMs a futex wake
 // costs the waking thread about 20 us (measured: the second thread's walls took 0.13 s instead
@@ -68,6 +63,10 @@ void wait_for(const std::atomic<std::uint64_t>& flag, std::uint64_t value) {
     flag.wait(seen, std::memory_order_acquire);
 }
 
+// Velocity-Verlet integrates a linear contact stably only for dt < 2/omega, omega the highest
+// frequency of the contact: sqrt(k_n/m_eff) normally, sqrt(k_t/((2/7) m_eff)) tangentially for
+// a sticking spring with history. Beyond it, a contact's outcome is meaningless (a head-on
+// restitution of 0.97 comes out anywhere between 0.07 and 35) without anything non-finite.
 double stability_limit(const MaterialPair& pair, double effective_mass) {
   const PairCoefficients c = pair.resolve(effective_mass);
   double limit = c.k_n > 0 ? 2 * std::sqrt(effective_mass / c.k_n) : HUGE_VAL;
@@ -998,9 +997,8 @@ void Simulation::step(std::uint64_t count) {
   // read them all after the region, each of another thread's block writes first had to take
   // its line back from the main thread's cache: that thread's kicks took 10 % longer;
   // docs/performance.md, sixteenth session.)
-  struct alignas(64) Carried {
-    double normal_work[2] = {0, 0}, tangential_work[2] = {0, 0};
-    double momentum_x = 0, momentum_y = 0, momentum_z = 0;
+  struct Carried {
+    Partial sums;  // only its works and momenta: the blocks'
     std::atomic<std::uint64_t> kick_pass{0};  // the pass (step of this call, from 1) it holds
   };
   std::unique_ptr<Carried[]> carried(new Carried[threads]);
@@ -1213,8 +1211,8 @@ void Simulation::step(std::uint64_t count) {
     else
       uniform ? run.template operator()<false, true>() : run.template operator()<false, false>();
   };
-  // Adds the sums of blocks [from, to) to `sum` (a Partial or a Carried), in block order.
-  auto add_blocks = [&]<int kKicks, bool kDrift>(auto& sum, std::size_t from, std::size_t to) {
+  // Adds the sums of blocks [from, to) to `sum`, in block order.
+  auto add_blocks = [&]<int kKicks, bool kDrift>(Partial& sum, std::size_t from, std::size_t to) {
     for (std::size_t b = from; b < to; ++b) {
       const double* const in = &block_sums[b * kBlockSums];
       for (int kick = 0; kick < kKicks; ++kick) {
@@ -1235,15 +1233,13 @@ void Simulation::step(std::uint64_t count) {
     if (t > 0) {
       const Carried& in = carried[t - 1];
       wait_for(in.kick_pass, kick_pass);
-      std::copy_n(in.normal_work, 2, out.normal_work), std::copy_n(in.tangential_work, 2, out.tangential_work);
-      out.momentum_x = in.momentum_x, out.momentum_y = in.momentum_y, out.momentum_z = in.momentum_z;
+      out.sums = in.sums;
     } else {
-      out.normal_work[0] = out.normal_work[1] = out.tangential_work[0] = out.tangential_work[1] = 0;
-      out.momentum_x = out.momentum_y = out.momentum_z = 0;
+      out.sums = Partial{};
     }
     // a is a block's first grain unless the thread has none (a == b, perhaps n).
     const std::size_t from = a / kBlock, to = a == b ? from : (b + kBlock - 1) / kBlock;
-    add_blocks.template operator()<kKicks, kDrift>(out, from, to);
+    add_blocks.template operator()<kKicks, kDrift>(out.sums, from, to);
     out.kick_pass.store(kick_pass, std::memory_order_release);
     if (t + 1 < threads) out.kick_pass.notify_one();
   };
@@ -1270,11 +1266,7 @@ void Simulation::step(std::uint64_t count) {
   };
   // The totals of a pass whose blocks' sums the threads carried (carry_blocks).
   auto carried_totals = [&]<int kKicks, bool kDrift>() {
-    Partial total;
-    const Carried& c = carried[threads - 1];
-    std::copy_n(c.normal_work, 2, total.normal_work), std::copy_n(c.tangential_work, 2, total.tangential_work);
-    total.momentum_x = c.momentum_x, total.momentum_y = c.momentum_y, total.momentum_z = c.momentum_z;
-    return finish.template operator()<kKicks, kDrift>(total);
+    return finish.template operator()<kKicks, kDrift>(carried[threads - 1].sums);
   };
   auto pass = [&]<int kKicks, bool kDrift>() {
     for_threads([&](Partial& p, std::size_t a, std::size_t b) {
@@ -1414,9 +1406,13 @@ void Simulation::step(std::uint64_t count) {
       }
     };
     compute_forces(/*advance=*/true, kick_after_forces, /*after_every_thread=*/!cannot_stop);
+    // Never seen; were it to happen, the run ends as failed (run() keeps what it sampled), not
+    // with an exception nothing catches.
     if (cannot_stop && must_stop(m.deepest_overlap, m.contacts))
-      throw std::logic_error(describe(step_, time()) + ": the kicks ran on a bound of the overlaps' growth that failed (deepest overlap " +
-                             std::to_string(m.deepest_overlap) + " of the reach): an engine defect");
+      throw SimulationError(describe(step_, time()) + ": the grains were kicked on a bound of the overlaps' growth "
+                            "that failed (deepest overlap " + std::to_string(m.deepest_overlap) +
+                            " of the reach, limit " + std::to_string(scene_.max_overlap_fraction) +
+                            "): an engine defect, please report it");
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
     if (m.contacts > 0 && (dt > m.dt_limit_grain || dt > m.dt_limit_wall)) check_stability_limit();
     // Non-finite forces show up in the kick's velocities, in the step that produced them.

@@ -84,8 +84,8 @@ TEST(Safety, DeepOverlapMidRunStopsBeforeTheKicksOnTwoThreads) {
       EXPECT_EQ(at_failure[0][i].position[c], at_failure[1][i].position[c]) << "grain " << i;
       EXPECT_EQ(at_failure[0][i].velocity[c], at_failure[1][i].velocity[c]) << "grain " << i;
     }
-  // Not kicked: the approach speed is still most of what it was (a kick on the deep overlap's
-  // force would have taken a good part of it).
+  // (Not kicked on two threads is the equality above with one thread, which stops before its
+  // kick.) The grains met head on and stopped overlapping, not past each other.
   EXPECT_LT(at_failure[1][0].position.x(), at_failure[1][1].position.x());
 }
 
