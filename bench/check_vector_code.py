@@ -68,7 +68,8 @@ def main():
     kicks = [n for n in size if kick.search(n)]
     # The pair loop: per compute_forces_impl instantiation, its largest lambda.
     force_lambda = re.compile(r"^(dem::Simulation::compute_forces_impl<.*?>\(bool, .*?\))::"
-                              r"\{lambda\(unsigned int\)#\d+\}::operator\(\)\(unsigned int\) const$")
+                              r"\{lambda\(unsigned int(, unsigned long)?\)#\d+\}::operator\(\)"
+                              r"\(unsigned int(, unsigned long)?\) const$")
     largest = {}
     for n in size:
         m = force_lambda.match(n)

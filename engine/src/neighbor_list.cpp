@@ -1,3 +1,6 @@
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include "neighbor_list.hpp"
 
 #include <algorithm>
@@ -5,6 +8,9 @@
 #include <cmath>
 #include <numeric>
 
+#include <limits>
+
+#include "lanes.hpp"
 #include "periodic.hpp"
 
 #ifdef _OPENMP
@@ -94,15 +100,38 @@ void NeighborList::build(const GrainArrays& g) {
     if (c == 0 || layer_of(c) != layer_of(c - 1)) layer_begins_.push_back(static_cast<std::uint32_t>(c));
   layer_begins_.push_back(static_cast<std::uint32_t>(cells));
   const std::size_t layers = layer_begins_.size() - 1;
-  const unsigned parts = static_cast<unsigned>(std::clamp<std::size_t>(threads_, 1, std::max<std::size_t>(layers, 1)));
-  // Part t: layers [first[t], first[t + 1]), cut where the grains before reach t n / parts.
-  std::vector<std::size_t> first(parts + 1, layers);
+  const unsigned parts = static_cast<unsigned>(std::clamp<std::size_t>(threads_, 1, std::max<std::size_t>(cells, 1)));
+  // Part t: cells [first[t], first[t + 1]) (whole layers or not), cut where the work of the
+  // cells before reaches t / parts of the whole. A cell of c grains costs about kCellWork +
+  // c^2 (its grains against candidates as dense as it is): a dense layer costs several times
+  // what a dilute one does per grain, and a fast dilute flow holds most of its grains in a few
+  // dense layers at the base, so whole layers cut by grains left one part with twice the
+  // other's work (scene c; docs/performance.md, seventeenth session).
+  constexpr double kCellWork = 2;
+  std::vector<std::size_t> first(parts + 1, cells);
   first[0] = 0;
-  for (unsigned t = 1; t < parts; ++t) {
-    const std::size_t target = n * t / parts;
-    std::size_t l = first[t - 1];
-    while (l < layers && cell_start_[layer_begins_[l]] < target) ++l;
-    first[t] = l;
+  if (parts > 1) {
+    double all = 0;
+    auto cell_work = [&](std::size_t c) {
+      const double grains = cell_start_[c + 1] - cell_start_[c];
+      return kCellWork + grains * grains;
+    };
+    for (std::size_t c = 0; c < cells; ++c) all += cell_work(c);
+    double before = 0;
+    std::size_t c = 0;
+    for (unsigned t = 1; t < parts; ++t) {
+      const double target = all * t / parts;
+      while (c < cells && before < target) before += cell_work(c++);
+      first[t] = c;
+    }
+  }
+  // The grains' centres and reaches in cell order: a cell's grains are a run of these, so the
+  // scan reads its candidates contiguously rather than through order_ (grains are stored in
+  // another cell order, Simulation's, so order_ jumps about memory).
+  sorted_.resize(n);
+  for (std::size_t p = 0; p < n; ++p) {
+    const std::uint32_t i = order_[p];
+    sorted_[p] = {g.x[i], g.y[i], g.z[i], g.radius[i]};
   }
   thread_pairs_.resize(parts);
   thread_grids_.resize(2 * parts);
@@ -125,21 +154,48 @@ void NeighborList::build(const GrainArrays& g) {
     auto clear = [&](std::vector<std::uint32_t>& g_, std::size_t from, std::size_t to) {
       for (std::size_t c = from; c < to; ++c) g_[cell_keys_[c] % layer_size] = kNoCell;
     };
-    auto test_cells = [&](std::size_t c, std::size_t d) {
-      for (std::uint32_t p = cell_start_[c]; p < cell_start_[c + 1]; ++p) {
-        const std::uint32_t i = order_[p];
-        const double xi = g.x[i], yi = g.y[i], zi = g.z[i], ri = g.radius[i] + skin_;
-        for (std::uint32_t q = (d == c ? p + 1 : cell_start_[d]); q < cell_start_[d + 1]; ++q) {
-          const std::uint32_t j = order_[q];
-          const double dx = nearest_image(xi - g.x[j], length_);
-          const double dy = yi - g.y[j], dz = zi - g.z[j];
-          const double reach = ri + g.radius[j];
-          if (dx * dx + dy * dy + dz * dz < reach * reach)
-            pairs.emplace_back(std::min(i, j), std::max(i, j));
+    // One cell's candidates: its own grains first, then its neighbour cells' (their centres,
+    // radii and indices, as columns), padded with eight that pass no test (NaN centres).
+    std::vector<double> cx, cy, cz, cr;
+    std::vector<std::uint32_t> ci, hits;
+    auto test_cell = [&](std::size_t c, const std::uint32_t* near, int count) {
+      std::size_t m = 0;
+      auto append = [&](std::size_t d) {
+        for (std::uint32_t p = cell_start_[d]; p < cell_start_[d + 1]; ++p, ++m)
+          cx[m] = sorted_[p].x, cy[m] = sorted_[p].y, cz[m] = sorted_[p].z, cr[m] = sorted_[p].radius,
+          ci[m] = order_[p];
+      };
+      std::size_t total = cell_start_[c + 1] - cell_start_[c];
+      for (int k = 0; k < count; ++k) total += cell_start_[near[k] + 1] - cell_start_[near[k]];
+      if (cx.size() < total + 8)
+        for (auto* v : {&cx, &cy, &cz, &cr}) v->resize(2 * total + 8);
+      if (ci.size() < total + 8) ci.resize(2 * total + 8), hits.resize(2 * total + 8);
+      append(c);
+      const std::size_t own = m;
+      for (int k = 0; k < count; ++k) append(near[k]);
+      for (std::size_t q = m; q < m + 8; ++q) cx[q] = cy[q] = cz[q] = std::numeric_limits<double>::quiet_NaN(), cr[q] = 0, ci[q] = 0;
+      // Each own grain against the candidates after it: the same arithmetic as one pair at a
+      // time (so the same pairs), eight candidates a vector, the hits kept without a branch.
+      for (std::size_t a = 0; a < own; ++a) {
+        const std::uint32_t i = ci[a];
+        const Lanes8 xi = splat<Lanes8>(cx[a]), yi = splat<Lanes8>(cy[a]), zi = splat<Lanes8>(cz[a]),
+                     ri = splat<Lanes8>(cr[a] + skin_);
+        std::size_t found = 0;
+        for (std::size_t q = a + 1; q < m; q += 8) {
+          const Lanes8 dx = nearest_image(xi - load_as<Lanes8>(&cx[q]), length_);
+          const Lanes8 dy = yi - load_as<Lanes8>(&cy[q]), dz = zi - load_as<Lanes8>(&cz[q]);
+          const Lanes8 reach = ri + load_as<Lanes8>(&cr[q]);
+          const Mask8 hit = dx * dx + dy * dy + dz * dz < reach * reach;
+          for (int l = 0; l < 8; ++l) hits[found] = ci[q + l], found += hit[l] != 0;
         }
+        for (std::size_t h = 0; h < found; ++h) pairs.emplace_back(std::min(i, hits[h]), std::max(i, hits[h]));
       }
     };
-    for (std::size_t l = first[t]; l < first[t + 1]; ++l) {
+    if (first[t] >= first[t + 1]) return void(thread_work[t] = work);
+    // The layers that hold the part's cells: each entered whole, its cells of the part scanned.
+    const std::size_t l_first = static_cast<std::size_t>(
+        std::upper_bound(layer_begins_.begin(), layer_begins_.end() - 1, first[t]) - layer_begins_.begin() - 1);
+    for (std::size_t l = l_first; l < layers && layer_begins_[l] < first[t + 1]; ++l) {
       const std::size_t layer_begin = layer_begins_[l], layer_end = layer_begins_[l + 1];
       const std::int64_t iz = layer_of(layer_begin);
       const std::size_t next_end =
@@ -148,16 +204,19 @@ void NeighborList::build(const GrainArrays& g) {
       enter(grid[1], layer_end, next_end);
       ++work.layers;
       work.cells += 2 * (next_end - layer_begin);  // entered, then cleared
-      for (std::size_t c = layer_begin; c < layer_end; ++c) {
+      const std::size_t from = std::max(layer_begin, first[t]), to = std::min(layer_end, first[t + 1]);
+      for (std::size_t c = from; c < to; ++c) {
         const std::uint64_t key = cell_keys_[c];
-        const std::int64_t ix = static_cast<std::int64_t>(key % nx);
-        const std::int64_t iy = static_cast<std::int64_t>((key / nx) % ny);
+        // 32-bit divisions (a layer has fewer than 2^32 cells): several times cheaper.
+        const auto column = static_cast<std::uint32_t>(key % layer_size);
+        const std::int64_t ix = column % static_cast<std::uint32_t>(nx);
+        const std::int64_t iy = column / static_cast<std::uint32_t>(nx);
         // Distinct neighbour columns in x and rows in y (with fewer than three cells across, a
         // cell must not be visited twice).
         std::int64_t cx3[3], cy3[3];
         int ncx = 0, ncy = 0;
         for (int d = -1; d <= 1; ++d) {
-          const std::int64_t jx = (ix + d + nx) % nx;
+          const std::int64_t jx = ix + d < 0 ? nx - 1 : ix + d >= nx ? ix + d - nx : ix + d;
           if (std::find(cx3, cx3 + ncx, jx) == cx3 + ncx) cx3[ncx++] = jx;
           const std::int64_t jy = iy + d;
           if (jy >= 0 && jy < ny) cy3[ncy++] = jy;
@@ -173,11 +232,11 @@ void NeighborList::build(const GrainArrays& g) {
             for (int b = 0; b < ncx; ++b) {
               const std::uint32_t d = lg[static_cast<std::size_t>(cy3[a] * nx + cx3[b])];
               near[count] = d;
-              // each pair of cells once
-              count += d != kNoCell && (layer == 1 || d >= c);
+              // each pair of cells once (the cell itself is its first candidates)
+              count += d != kNoCell && (layer == 1 || d > c);
             }
         }
-        for (int k = 0; k < count; ++k) test_cells(c, near[k]);
+        test_cell(c, near, count);
       }
       clear(grid[0], layer_begin, layer_end);
       clear(grid[1], layer_end, next_end);
@@ -187,7 +246,13 @@ void NeighborList::build(const GrainArrays& g) {
 #ifdef _OPENMP
   if (parts > 1) {
 #pragma omp parallel num_threads(parts)
-    scan(static_cast<unsigned>(omp_get_thread_num()));
+    {
+      static double per[8]; struct P { ~P() { if (std::getenv("DEM_TT")) std::fprintf(stderr, "SCAN t0 %.4f t1 %.4f\n", per[0], per[1]); } }; static P pp;
+      const unsigned t = static_cast<unsigned>(omp_get_thread_num());
+      auto a = std::chrono::steady_clock::now();
+      scan(t);
+      per[t] += std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+    }
   } else {
     scan(0);
   }
@@ -233,6 +298,7 @@ void NeighborList::build(const GrainArrays& g) {
   // The scratch of a build is half the list's memory again: give it back (a rebuild every few
   // dozen steps reallocates it at a cost the build itself dwarfs).
   for (auto* v : {&order_, &row_count_, &cell_start_, &layer_begins_}) std::vector<std::uint32_t>().swap(*v);
+  std::vector<Centre>().swap(sorted_);
   for (auto& v : thread_grids_) std::vector<std::uint32_t>().swap(v);
   for (auto* v : {&keys_, &cell_keys_}) std::vector<std::uint64_t>().swap(*v);
   for (auto& v : thread_pairs_) std::vector<std::pair<std::uint32_t, std::uint32_t>>().swap(v);
@@ -277,7 +343,7 @@ std::size_t NeighborList::bytes() const {
   };
   add(offsets_, partners_, pair_rows_, previous_offsets_, previous_partners_, x_at_build_, y_at_build_,
       z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, layer_begins_, near_wall_[0],
-      near_wall_[1], near_wall_[2]);
+      near_wall_[1], near_wall_[2], sorted_);
   for (const auto& v : thread_pairs_) add(v);
   for (const auto& v : thread_grids_) add(v);
   return bytes;

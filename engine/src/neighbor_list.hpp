@@ -111,6 +111,10 @@ class NeighborList {
   std::vector<std::uint32_t> order_, cell_start_, row_count_;
   std::vector<std::uint64_t> cell_keys_;
   std::vector<std::uint32_t> layer_begins_;  // first cell of each z layer, and the end
+  struct Centre {
+    double x, y, z, radius;  // D
+  };
+  std::vector<Centre> sorted_;  // the grains' centres in cell order (order_)
   // Per thread of a build: the pairs it found, and the cell numbers of one z layer and of the
   // next, by column (x, y), kNoCell where empty (two grids per thread).
   static constexpr std::uint32_t kNoCell = UINT32_MAX;

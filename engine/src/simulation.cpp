@@ -213,6 +213,10 @@ struct Simulation::Impl {
   unsigned rows_done_threads = 0;
   std::uint64_t evaluations = 0;  // those without a barrier, counted from 1
   std::vector<std::uint32_t> rows;
+  // Per thread: its first row with a partner beyond its range (rows[t + 1] when none). The
+  // thread does its rows from there first, so that its spill is complete, and the next
+  // thread may add it and kick, while it does the rest of its rows.
+  std::vector<std::uint32_t> spill_rows;
   std::vector<Spill> spills;
   std::vector<Sums> sums;
   // Each thread's batch of contacts for the contact law (dem/contact_law.hpp). 256 pairs of
@@ -240,10 +244,15 @@ struct Simulation::Impl {
     spills.resize(threads);
     sums.resize(threads);
     while (batches.size() < threads) batches.push_back(std::make_unique<Batch>());
+    spill_rows.resize(threads);
     for (unsigned t = 0; t < threads; ++t) {
       std::uint32_t top = 0;  // one past the highest partner of the thread's rows
-      for (std::uint32_t k = offsets[rows[t]]; k < offsets[rows[t + 1]]; ++k)
-        top = std::max(top, partners[k] + 1);
+      spill_rows[t] = rows[t + 1];
+      for (std::uint32_t i = rows[t]; i < rows[t + 1]; ++i)
+        for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
+          top = std::max(top, partners[k] + 1);
+          if (partners[k] >= rows[t + 1]) spill_rows[t] = std::min(spill_rows[t], i);
+        }
       Spill& s = spills[t];
       s.begin = rows[t + 1];
       s.size = top > s.begin ? top - s.begin : 0;
@@ -417,15 +426,20 @@ Simulation::PairSprings Simulation::reorder_grains() {
   const std::vector<std::uint32_t> order = cell_order(g, scene_.length, scene_.width, 2 * r_max);
   std::vector<std::uint32_t> rank(n);
   for (std::size_t k = 0; k < n; ++k) rank[order[k]] = static_cast<std::uint32_t>(k);
+  // Each array gathered into a scratch of its size, then swapped with it: the scratch is the
+  // next array's (no allocation, no copy of the old values first).
+  std::vector<double> scratch(n);
+  for (auto* v : {&g.x, &g.y, &g.z, &g.vx, &g.vy, &g.vz, &g.wx, &g.wy, &g.wz, &g.radius, &g.mass,
+                  &g.inv_mass, &g.inv_inertia}) {
+    for (std::size_t k = 0; k < n; ++k) scratch[k] = (*v)[order[k]];
+    v->swap(scratch);
+  }
   auto permute = [&](auto& v, std::size_t per) {
     auto out = v;
     for (std::size_t k = 0; k < n; ++k)
       for (std::size_t c = 0; c < per; ++c) out[k * per + c] = v[std::size_t{order[k]} * per + c];
     v.swap(out);
   };
-  for (auto* v : {&g.x, &g.y, &g.z, &g.vx, &g.vy, &g.vz, &g.wx, &g.wy, &g.wz, &g.radius, &g.mass,
-                  &g.inv_mass, &g.inv_inertia})
-    permute(*v, 1);
   permute(m.ids, 1);
   m.index_places();
   permute(m.wall_springs, kWallCount);
@@ -434,29 +448,33 @@ Simulation::PairSprings Simulation::reorder_grains() {
   PairSprings out;
   const auto off = m.neighbors.offsets(), part = m.neighbors.partners();
   if (off.size() != n + 1) return out;  // no list yet (construction)
-  struct Moved {
-    std::uint32_t i, j;
-    double x, y, z;
-  };
-  std::vector<Moved> moved;
+  // The non-zero springs under the new indices, rows i < j (a spring changes sign with the
+  // pair's orientation): counted per row, placed, then each row sorted by partner, O(pairs).
+  auto held = [&](std::uint32_t k) { return !is_positive_zero(Vec3(m.spring_x[k], m.spring_y[k], m.spring_z[k])); };
+  out.offsets.assign(n + 1, 0);
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k)
+      if (held(k)) ++out.offsets[std::min(rank[i], rank[part[k]]) + 1];
+  for (std::size_t i = 0; i < n; ++i) out.offsets[i + 1] += out.offsets[i];
+  const std::size_t springs = out.offsets[n];
+  out.partners.resize(springs), out.x.resize(springs), out.y.resize(springs), out.z.resize(springs);
+  std::vector<std::uint32_t> next(out.offsets.begin(), out.offsets.end() - 1);
   for (std::uint32_t i = 0; i < n; ++i)
     for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
-      if (is_positive_zero(Vec3(m.spring_x[k], m.spring_y[k], m.spring_z[k]))) continue;
+      if (!held(k)) continue;
       const std::uint32_t a = rank[i], b = rank[part[k]];
-      if (a < b)
-        moved.push_back({a, b, m.spring_x[k], m.spring_y[k], m.spring_z[k]});
-      else
-        moved.push_back({b, a, -m.spring_x[k], -m.spring_y[k], -m.spring_z[k]});
+      const double sign = a < b ? 1.0 : -1.0;
+      const std::uint32_t at = next[std::min(a, b)]++;
+      out.partners[at] = std::max(a, b);
+      out.x[at] = sign * m.spring_x[k], out.y[at] = sign * m.spring_y[k], out.z[at] = sign * m.spring_z[k];
     }
-  std::sort(moved.begin(), moved.end(),
-            [](const Moved& p, const Moved& q) { return p.i != q.i ? p.i < q.i : p.j < q.j; });
-  out.offsets.assign(n + 1, 0);
-  for (const Moved& p : moved) ++out.offsets[p.i + 1];
-  for (std::size_t i = 0; i < n; ++i) out.offsets[i + 1] += out.offsets[i];
-  for (const Moved& p : moved) {
-    out.partners.push_back(p.j);
-    out.x.push_back(p.x), out.y.push_back(p.y), out.z.push_back(p.z);
-  }
+  // Rows are short (a few contacts): an insertion sort by partner, the springs moving along.
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::uint32_t p = out.offsets[i] + 1; p < out.offsets[i + 1]; ++p)
+      for (std::uint32_t q = p; q > out.offsets[i] && out.partners[q - 1] > out.partners[q]; --q) {
+        std::swap(out.partners[q - 1], out.partners[q]);
+        std::swap(out.x[q - 1], out.x[q]), std::swap(out.y[q - 1], out.y[q]), std::swap(out.z[q - 1], out.z[q]);
+      }
   return out;
 }
 
@@ -567,7 +585,11 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     }
   };
 
-  auto body = [&](unsigned t) {
+  // Thread t's rows. Its spill is complete before the rows that reach no grain beyond its
+  // range (Impl::spill_rows): then, unless `spilled` is 0, it is published as that evaluation's
+  // (Impl::rows_done): the next threads may add it and kick their grains, which none of this
+  // thread's remaining rows reads.
+  auto body = [&](unsigned t, std::uint64_t spilled) {
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
     // Each grain's loads start from its weight (and zeros), in one pass, unless the kicks
     // already left them so.
@@ -602,7 +624,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     const double uniform_reach = uniform_radius + uniform_radius;
     // The contacts of a row, summed here and added to the row's grain once the row is done (a
     // row's sum does not depend on which open pairs the list holds). No pair has j == i, and
-    // rows come in order, so a grain's sum as j of earlier rows is complete before its own.
+    // rows come in order within each of the thread's two runs of rows (below).
     std::uint32_t row = first;
     LoadVectors row_sum{};
     auto flush_row = [&] {
@@ -619,87 +641,107 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     // the grains in pair order.
     constexpr std::uint32_t kBlock = Impl::Batch::capacity;
     static_assert(kBlock % 64 == 0, "find_contacts takes the block 64 pairs at a time");
-    const PairTestInput pair_test{pair_row, partner, x, y, z, radius, monodisperse, uniform_reach, period};
+    const PairTestInput pair_test{pair_row,     partner,       x,     y, z, radius,
+                                  monodisperse, uniform_reach, period};
     const PairSpringsView springs{spring_held, spring_x, spring_y, spring_z};
-    const std::uint32_t k_end = offsets[end];
-    for (std::uint32_t k0 = offsets[first]; k0 < k_end; k0 += kBlock) {
-      const std::uint32_t size = std::min(kBlock, k_end - k0);
-      alignas(64) std::uint32_t pair[kBlock + 8];
-      alignas(64) double sep_x[kBlock + 8], sep_y[kBlock + 8], sep_z[kBlock + 8], sep_r2[kBlock + 8];
-      std::uint32_t count = 0;
-      for (std::uint32_t p0 = 0; p0 < size; p0 += 64)
-        count += find_contacts<kGrainHistory>(
-            pair_test, k0 + p0, std::min(64u, size - p0), pair + count, springs,
-            {sep_x + count, sep_y + count, sep_z + count, sep_r2 + count});
-      // The contacts' normals from the test's separations, in vector lanes (no loads but
-      // these), and equal grains' overlaps; the distance waits in overlap for the radii of
-      // unequal grains.
+    // The rows that spill first (the last of the range), then the others: for the last thread,
+    // which spills nothing, and for one thread, all rows in the second run (the order of before).
+    const std::uint32_t spilling = std::clamp(m.spill_rows[t], first, end);
+    for (int run = 0; run < 2; ++run) {
+      const std::uint32_t from = run == 0 ? spilling : first, to = run == 0 ? end : spilling;
+      row = from;
+      const std::uint32_t k_end = offsets[to];
+      for (std::uint32_t k0 = offsets[from]; k0 < k_end; k0 += kBlock) {
+        const std::uint32_t size = std::min(kBlock, k_end - k0);
+        alignas(64) std::uint32_t pair[kBlock + 8];
+        alignas(64) double sep_x[kBlock + 8], sep_y[kBlock + 8], sep_z[kBlock + 8],
+            sep_r2[kBlock + 8];
+        std::uint32_t count = 0;
+        for (std::uint32_t p0 = 0; p0 < size; p0 += 64)
+          count += find_contacts<kGrainHistory>(
+              pair_test, k0 + p0, std::min(64u, size - p0), pair + count, springs,
+              {sep_x + count, sep_y + count, sep_z + count, sep_r2 + count});
+          // The contacts' normals from the test's separations, in vector lanes (no loads but
+          // these), and equal grains' overlaps; the distance waits in overlap for the radii of
+          // unequal grains.
 #pragma omp simd
-      for (std::uint32_t q = 0; q < count; ++q) {
-        const double dist = std::sqrt(sep_r2[q]);
-        const double inv_dist = 1 / dist;
-        b.nx[q] = sep_x[q] * inv_dist, b.ny[q] = sep_y[q] * inv_dist, b.nz[q] = sep_z[q] * inv_dist;
-        b.overlap[q] = monodisperse ? uniform_reach - dist : dist;
-      }
-      for (std::uint32_t q = 0; q < count; ++q) {
-        const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
-        const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q];
-        // Scalar: GCC 12's vector form of this loop gathers, and gathers are no faster than
-        // scalar loads on Zen 4 or Zen 5 (0.95 measured in the tenth session, docs/performance.md).
-        const double ri = monodisperse ? uniform_radius : radius[i];
-        const double rj = monodisperse ? uniform_radius : radius[j];
-        if (!monodisperse) b.overlap[q] = ri + rj - b.overlap[q];
-        // Without friction spins never change and only the normal part of the contact points'
-        // relative velocity matters, which they do not touch.
-        double vrx = vx[i] - vx[j], vry = vy[i] - vy[j], vrz = vz[i] - vz[j];
-        if constexpr (kGrainFriction) {
-          const double sx = ri * wx[i] + rj * wx[j], sy = ri * wy[i] + rj * wy[j],
-                       sz = ri * wz[i] + rj * wz[j];
-          to_contact_points(vrx, vry, vrz, sx, sy, sz, nx, ny, nz);
-        }
-        b.vx[q] = vrx, b.vy[q] = vry, b.vz[q] = vrz;
-        if constexpr (kGrainHistory) b.sx[q] = spring_x[k], b.sy[q] = spring_y[k], b.sz[q] = spring_z[k];
-      }
-      if (monodisperse) {
-        evaluate_contacts<GrainLaw, kGrainFriction, false, kAudit, false>(m.grain_grain, clip_grain, dt, count, b);
-      } else {
         for (std::uint32_t q = 0; q < count; ++q) {
-          const std::uint32_t i = pair_row[pair[q]], j = partner[pair[q]];
-          const PairCoefficients c =
-              scene_.grain_grain.resolve(g.mass[i] * g.mass[j] / (g.mass[i] + g.mass[j]));
-          b.k_n[q] = c.k_n, b.gamma_n[q] = c.gamma_n, b.k_t[q] = c.k_t, b.gamma_t[q] = c.gamma_t;
-        }
-        evaluate_contacts<GrainLaw, kGrainFriction, true, kAudit, false>(m.grain_grain, clip_grain, dt, count, b);
-      }
-      // Equal grains in their own copy of the loop: no radius to load, one torque per contact.
-      auto add_contacts = [&]<bool kEqualRadii>() {
-        // Whether some contact of the block may overlap more than the deepest so far: one
-        // vector pass over the overlaps instead of a test per contact (equal grains share one
-        // reach; a NaN overlap is passed over either way).
-        bool may_be_deeper = true;
-        if constexpr (kEqualRadii) {
-          double deepest = 0;
-#pragma omp simd reduction(max : deepest)
-          for (std::uint32_t q = 0; q < count; ++q) deepest = std::max(deepest, b.overlap[q]);
-          may_be_deeper = deepest > sums.deepest * uniform_reach;
+          const double dist = std::sqrt(sep_r2[q]);
+          const double inv_dist = 1 / dist;
+          b.nx[q] = sep_x[q] * inv_dist, b.ny[q] = sep_y[q] * inv_dist,
+          b.nz[q] = sep_z[q] * inv_dist;
+          b.overlap[q] = monodisperse ? uniform_reach - dist : dist;
         }
         for (std::uint32_t q = 0; q < count; ++q) {
           const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
-          if constexpr (kGrainHistory) spring_x[k] = b.sx[q], spring_y[k] = b.sy[q], spring_z[k] = b.sz[q];
-          const double r_i = kEqualRadii ? uniform_radius : radius[i];
-          const double r_j = kEqualRadii ? uniform_radius : radius[j];
-          add_sums(sums, b, q, r_i + r_j, i, j, may_be_deeper);
-          if (i != row) flush_row(), row = i;
-          add_contact.template operator()<kGrainFriction, kEqualRadii>(b, q, i, r_i, &row_sum, j, r_j,
-                                                                      true, end, spill);
+          const double nx = b.nx[q], ny = b.ny[q], nz = b.nz[q];
+          // Scalar: GCC 12's vector form of this loop gathers, and gathers are no faster than
+          // scalar loads on Zen 4 or Zen 5 (0.95 measured in the tenth session,
+          // docs/performance.md).
+          const double ri = monodisperse ? uniform_radius : radius[i];
+          const double rj = monodisperse ? uniform_radius : radius[j];
+          if (!monodisperse) b.overlap[q] = ri + rj - b.overlap[q];
+          // Without friction spins never change and only the normal part of the contact points'
+          // relative velocity matters, which they do not touch.
+          double vrx = vx[i] - vx[j], vry = vy[i] - vy[j], vrz = vz[i] - vz[j];
+          if constexpr (kGrainFriction) {
+            const double sx = ri * wx[i] + rj * wx[j], sy = ri * wy[i] + rj * wy[j],
+                         sz = ri * wz[i] + rj * wz[j];
+            to_contact_points(vrx, vry, vrz, sx, sy, sz, nx, ny, nz);
+          }
+          b.vx[q] = vrx, b.vy[q] = vry, b.vz[q] = vrz;
+          if constexpr (kGrainHistory)
+            b.sx[q] = spring_x[k], b.sy[q] = spring_y[k], b.sz[q] = spring_z[k];
         }
-      };
-      if (monodisperse)
-        add_contacts.template operator()<true>();
-      else
-        add_contacts.template operator()<false>();
+        if (monodisperse) {
+          evaluate_contacts<GrainLaw, kGrainFriction, false, kAudit, false>(
+              m.grain_grain, clip_grain, dt, count, b);
+        } else {
+          for (std::uint32_t q = 0; q < count; ++q) {
+            const std::uint32_t i = pair_row[pair[q]], j = partner[pair[q]];
+            const PairCoefficients c =
+                scene_.grain_grain.resolve(g.mass[i] * g.mass[j] / (g.mass[i] + g.mass[j]));
+            b.k_n[q] = c.k_n, b.gamma_n[q] = c.gamma_n, b.k_t[q] = c.k_t, b.gamma_t[q] = c.gamma_t;
+          }
+          evaluate_contacts<GrainLaw, kGrainFriction, true, kAudit, false>(
+              m.grain_grain, clip_grain, dt, count, b);
+        }
+        // Equal grains in their own copy of the loop: no radius to load, one torque per contact.
+        auto add_contacts = [&]<bool kEqualRadii>() {
+          // Whether some contact of the block may overlap more than the deepest so far: one
+          // vector pass over the overlaps instead of a test per contact (equal grains share one
+          // reach; a NaN overlap is passed over either way).
+          bool may_be_deeper = true;
+          if constexpr (kEqualRadii) {
+            double deepest = 0;
+#pragma omp simd reduction(max : deepest)
+            for (std::uint32_t q = 0; q < count; ++q) deepest = std::max(deepest, b.overlap[q]);
+            may_be_deeper = deepest > sums.deepest * uniform_reach;
+          }
+          for (std::uint32_t q = 0; q < count; ++q) {
+            const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
+            if constexpr (kGrainHistory)
+              spring_x[k] = b.sx[q], spring_y[k] = b.sy[q], spring_z[k] = b.sz[q];
+            const double r_i = kEqualRadii ? uniform_radius : radius[i];
+            const double r_j = kEqualRadii ? uniform_radius : radius[j];
+            add_sums(sums, b, q, r_i + r_j, i, j, may_be_deeper);
+            if (i != row) flush_row(), row = i;
+            add_contact.template operator()<kGrainFriction, kEqualRadii>(b, q, i, r_i, &row_sum, j,
+                                                                         r_j, true, end, spill);
+          }
+        };
+        if (monodisperse)
+          add_contacts.template operator()<true>();
+        else
+          add_contacts.template operator()<false>();
+      }
+      flush_row();
+      if (run == 0 && spilled != 0) {
+        Impl::RowsDone& done = m.rows_done[t];
+        done.evaluation.store(spilled, std::memory_order_release);
+        done.evaluation.notify_all();
+      }
     }
-    flush_row();
     m.sums[t] = sums;
   };
 
@@ -814,7 +856,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
       Impl::PhaseClock& clock = m.phase_clocks[t];
       ThreadPhaseTimes& times = clock.times;
       const Clock::time_point start = Clock::now();
-      body(t);
+      body(t, evaluation);  // 0 with the barriers: nothing published
       const Clock::time_point rows_done = Clock::now();
       times.rows += seconds(start, rows_done);
       if (after_every_thread) {
@@ -832,12 +874,10 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
         times.kicks += seconds(kicks_start, clock.end);
       } else {
         // No barrier: thread t's grains are final once its walls and the spills onto them are.
-        // Nothing else of this evaluation is read before the region's end: the rows of a
-        // thread read only grains from its first row on, whose owners wait for its spill (its
-        // range holds every partner beyond its rows) before they kick.
-        Impl::RowsDone& done = m.rows_done[t];
-        done.evaluation.store(evaluation, std::memory_order_release);
-        done.evaluation.notify_all();
+        // Nothing else of this evaluation is read before the region's end: a thread's rows
+        // read only grains from its first row on; those that read grains beyond its range ran
+        // first, and the grains' owners wait for the spill published after them (spill_done
+        // above) before they kick.
         walls(t);
         const double waited = gather(t, evaluation);
         const Clock::time_point kicks_start = Clock::now();
@@ -851,7 +891,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     const Clock::time_point region_done = Clock::now();
     for (Impl::PhaseClock& clock : m.phase_clocks) clock.times.wait_end += seconds(clock.end, region_done);
   } else {  // not timed: one thread does not wait, and perf shows its phases
-    body(0);
+    body(0, 0);
     walls(0);
     after_forces(0u);
   }
