@@ -1,14 +1,10 @@
-#include <chrono>
-#include <cstdio>
-#include <cstdlib>
 #include "neighbor_list.hpp"
 
 #include <algorithm>
 #include <bit>
 #include <cmath>
-#include <numeric>
-
 #include <limits>
+#include <numeric>
 
 #include "lanes.hpp"
 #include "periodic.hpp"
@@ -246,13 +242,7 @@ void NeighborList::build(const GrainArrays& g) {
 #ifdef _OPENMP
   if (parts > 1) {
 #pragma omp parallel num_threads(parts)
-    {
-      static double per[8]; struct P { ~P() { if (std::getenv("DEM_TT")) std::fprintf(stderr, "SCAN t0 %.4f t1 %.4f\n", per[0], per[1]); } }; static P pp;
-      const unsigned t = static_cast<unsigned>(omp_get_thread_num());
-      auto a = std::chrono::steady_clock::now();
-      scan(t);
-      per[t] += std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
-    }
+    scan(static_cast<unsigned>(omp_get_thread_num()));
   } else {
     scan(0);
   }
