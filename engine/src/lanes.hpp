@@ -10,6 +10,10 @@
 #include <cstring>
 #include <type_traits>
 
+#if defined(__AVX512F__) && defined(__AVX512VL__) && defined(__AVX512DQ__)
+#include <immintrin.h>
+#endif
+
 namespace dem {
 
 typedef double Lanes8 __attribute__((vector_size(64)));
@@ -54,6 +58,25 @@ inline auto finite(T v) {
     return (v - v) == Lanes8{};  // inf - inf and NaN - NaN are NaN
   else
     return std::isfinite(v);
+}
+
+// Writes, in lane order, the indices of the lanes where `m` is set, from index[0..8), to out
+// (which has room for eight), and returns how many: a compressing store where AVX-512 has one,
+// else the lanes' bits and a loop over the set ones (no dependency from one lane to the next).
+inline unsigned keep_lanes(Mask8 m, const std::uint32_t* index, std::uint32_t* out) {
+#if defined(__AVX512F__) && defined(__AVX512VL__) && defined(__AVX512DQ__)
+  const __mmask8 bits = _mm512_movepi64_mask(reinterpret_cast<__m512i>(m));
+  __m256i indices;
+  std::memcpy(&indices, index, sizeof indices);
+  _mm256_mask_compressstoreu_epi32(out, bits, indices);
+  return static_cast<unsigned>(__builtin_popcount(bits));
+#else
+  unsigned bits = 0;
+  for (int l = 0; l < 8; ++l) bits |= static_cast<unsigned>(m[l] != 0) << l;
+  unsigned count = 0;
+  for (; bits != 0; bits &= bits - 1) out[count++] = index[__builtin_ctz(bits)];
+  return count;
+#endif
 }
 
 }  // namespace dem

@@ -98,19 +98,19 @@ void NeighborList::build(const GrainArrays& g) {
   const std::size_t layers = layer_begins_.size() - 1;
   const unsigned parts = static_cast<unsigned>(std::clamp<std::size_t>(threads_, 1, std::max<std::size_t>(cells, 1)));
   // Part t: cells [first[t], first[t + 1]) (whole layers or not), cut where the work of the
-  // cells before reaches t / parts of the whole. A cell of c grains costs about kCellWork +
-  // c^2 (its grains against candidates as dense as it is): a dense layer costs several times
-  // what a dilute one does per grain, and a fast dilute flow holds most of its grains in a few
-  // dense layers at the base, so whole layers cut by grains left one part with twice the
-  // other's work (scene c; docs/performance.md, seventeenth session).
-  constexpr double kCellWork = 2;
+  // cells before reaches t / parts of the whole. A cell of c grains costs about c^2 (its
+  // grains against candidates as dense as it is): a dense layer costs several times what a
+  // dilute one does per grain, and a fast dilute flow holds most of its grains in a few dense
+  // layers at the base, so whole layers cut by grains left one part with twice the other's
+  // work (scene c: 0.037 s and 0.017 s of scans; by c^2, 0.056 and 0.058 s;
+  // docs/performance.md, seventeenth session).
   std::vector<std::size_t> first(parts + 1, cells);
   first[0] = 0;
   if (parts > 1) {
     double all = 0;
     auto cell_work = [&](std::size_t c) {
       const double grains = cell_start_[c + 1] - cell_start_[c];
-      return kCellWork + grains * grains;
+      return grains * grains;
     };
     for (std::size_t c = 0; c < cells; ++c) all += cell_work(c);
     double before = 0;
@@ -182,7 +182,7 @@ void NeighborList::build(const GrainArrays& g) {
           const Lanes8 dy = yi - load_as<Lanes8>(&cy[q]), dz = zi - load_as<Lanes8>(&cz[q]);
           const Lanes8 reach = ri + load_as<Lanes8>(&cr[q]);
           const Mask8 hit = dx * dx + dy * dy + dz * dz < reach * reach;
-          for (int l = 0; l < 8; ++l) hits[found] = ci[q + l], found += hit[l] != 0;
+          found += keep_lanes(hit, &ci[q], &hits[found]);
         }
         for (std::size_t h = 0; h < found; ++h) pairs.emplace_back(std::min(i, hits[h]), std::max(i, hits[h]));
       }
