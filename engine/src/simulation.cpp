@@ -641,8 +641,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     // the grains in pair order.
     constexpr std::uint32_t kBlock = Impl::Batch::capacity;
     static_assert(kBlock % 64 == 0, "find_contacts takes the block 64 pairs at a time");
-    const PairTestInput pair_test{pair_row,     partner,       x,     y, z, radius,
-                                  monodisperse, uniform_reach, period};
+    const PairTestInput pair_test{pair_row, partner, x, y, z, radius, monodisperse, uniform_reach, period};
     const PairSpringsView springs{spring_held, spring_x, spring_y, spring_z};
     // The rows that spill first (the last of the range), then the others: for the last thread,
     // which spills nothing, and for one thread, all rows in the second run (the order of before).
@@ -661,9 +660,9 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           count += find_contacts<kGrainHistory>(
               pair_test, k0 + p0, std::min(64u, size - p0), pair + count, springs,
               {sep_x + count, sep_y + count, sep_z + count, sep_r2 + count});
-          // The contacts' normals from the test's separations, in vector lanes (no loads but
-          // these), and equal grains' overlaps; the distance waits in overlap for the radii of
-          // unequal grains.
+        // The contacts' normals from the test's separations, in vector lanes (no loads but
+        // these), and equal grains' overlaps; the distance waits in overlap for the radii of
+        // unequal grains.
 #pragma omp simd
         for (std::uint32_t q = 0; q < count; ++q) {
           const double dist = std::sqrt(sep_r2[q]);
