@@ -85,9 +85,9 @@ void NeighborList::build(const GrainArrays& g) {
   // Each pair of cells once: a cell meets the cells of larger key, which are in its own layer
   // (z) or the next one. The two layers are looked up in dense (x, y) grids of cell numbers,
   // O(1) per neighbour and memory of one layer whatever the height grains fly to.
-  // Threads take contiguous runs of layers (balanced by grains), each with its own grids and
-  // pairs; the rows below sort each row's partners, so the list is the same whatever the
-  // number of threads.
+  // Threads take contiguous runs of cells (balanced by their work, below), each with its own
+  // grids and pairs; the rows below sort each row's partners, so the list is the same whatever
+  // the number of threads.
   const std::size_t layer_size = static_cast<std::size_t>(nx * ny);
   const std::size_t cells = cell_keys_.size();
   auto layer_of = [&](std::size_t c) { return static_cast<std::int64_t>(cell_keys_[c] / layer_size); };
