@@ -121,7 +121,9 @@ peer() {
   every=$n; [[ $n -gt 0 ]] || every=1
   [[ $tag == check_* ]] && every=$(( n / 10 > 0 ? n / 10 : 1 ))
   rm -f "$work/$tag".cpu.*
-  (cd "$work" && RANK_CPU="$work/$tag.cpu" OMP_NUM_THREADS=1 nice -n 10 $pin \
+  # Not the OpenMP binding a caller may export for dem-bench: each rank's OpenMP runtime would
+  # bind it to the first CPU of the pin, both ranks on one CPU (ten times slower, 2026-12-20).
+  (cd "$work" && env -u OMP_PROC_BIND -u OMP_PLACES RANK_CPU="$work/$tag.cpu" OMP_NUM_THREADS=1 nice -n 10 $pin \
      mpirun --allow-run-as-root --oversubscribe --bind-to none -x RANK_CPU -x OMP_NUM_THREADS \
        -np "$np" "$work/rank_time.sh" "$exe" -in "$tmpl" -log "$tag.log" -screen none \
        -var data "$out/start_$scene.data" -var width "$width" -var theta "$theta" \
