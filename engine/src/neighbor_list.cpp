@@ -18,18 +18,41 @@ namespace dem {
 void NeighborList::build(const GrainArrays& g) {
   const std::size_t n = g.size();
   ++builds_;
-  x_at_build_ = g.x;
-  y_at_build_ = g.y;
-  z_at_build_ = g.z;
   previous_offsets_.swap(offsets_);
   previous_partners_.swap(partners_);
 
+  // The passes over all grains run on the build's threads, each over a contiguous run: the
+  // simulation's threads own such runs, so each reads mostly lines already in its cache (run
+  // by the main thread alone, they were a fifth of a dilute flow's build on two threads).
+  const unsigned grain_parts =
+      static_cast<unsigned>(std::clamp<std::size_t>(threads_, 1, std::max<std::size_t>(n / 2048, 1)));
+  auto over_grains = [&](auto&& body) {
+#ifdef _OPENMP
+    if (grain_parts > 1) {
+#pragma omp parallel num_threads(grain_parts)
+      {
+        const auto t = static_cast<unsigned>(omp_get_thread_num());
+        body(t, n * t / grain_parts, n * (t + 1) / grain_parts);
+      }
+      return;
+    }
+#endif
+    for (unsigned t = 0; t < grain_parts; ++t) body(t, n * t / grain_parts, n * (t + 1) / grain_parts);
+  };
+  x_at_build_.resize(n), y_at_build_.resize(n), z_at_build_.resize(n);
+  std::vector<double> part_r_max(grain_parts, 0.0), part_z_min(grain_parts, 0.0);
+  over_grains([&](unsigned t, std::size_t from, std::size_t to) {
+    double r = 0, zm = 0;
+    for (std::size_t i = from; i < to; ++i) {
+      x_at_build_[i] = g.x[i], y_at_build_[i] = g.y[i], z_at_build_[i] = g.z[i];
+      r = std::max(r, g.radius[i]);
+      zm = std::min(zm, g.z[i]);
+    }
+    part_r_max[t] = r, part_z_min[t] = zm;
+  });
   double r_max = 0;
   double z_min = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    r_max = std::max(r_max, g.radius[i]);
-    z_min = std::min(z_min, g.z[i]);
-  }
+  for (unsigned t = 0; t < grain_parts; ++t) r_max = std::max(r_max, part_r_max[t]), z_min = std::min(z_min, part_z_min[t]);
   // Layers from the base (or the lowest grain, if one is below it), without an upper bound.
   const CellGrid cell_grid(length_, width_, 2 * r_max + skin_);
   const std::int64_t nx = cell_grid.nx, ny = cell_grid.ny;
@@ -42,12 +65,17 @@ void NeighborList::build(const GrainArrays& g) {
   // plain integer sort, several times faster than comparing through the keys.
   keys_.resize(n);
   order_.resize(n);
-  std::uint64_t key_max = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    keys_[i] =
-        key_of(cell_grid.ix_of(g.x[i]), cell_grid.iy_of(g.y[i]), cell_grid.iz_of(g.z[i], z_min));
-    key_max = std::max(key_max, keys_[i]);
-  }
+  std::vector<std::uint64_t> part_key_max(grain_parts, 0);
+  over_grains([&](unsigned t, std::size_t from, std::size_t to) {
+    std::uint64_t most = 0;
+    for (std::size_t i = from; i < to; ++i) {
+      keys_[i] =
+          key_of(cell_grid.ix_of(g.x[i]), cell_grid.iy_of(g.y[i]), cell_grid.iz_of(g.z[i], z_min));
+      most = std::max(most, keys_[i]);
+    }
+    part_key_max[t] = most;
+  });
+  const std::uint64_t key_max = *std::max_element(part_key_max.begin(), part_key_max.end());
   if (key_max < (std::uint64_t{1} << 32)) {
     // A stable radix sort of the packed values by their key, eight bits a pass and only the
     // passes key_max needs (two for a few tens of thousands of cells): from index order, so
@@ -125,10 +153,12 @@ void NeighborList::build(const GrainArrays& g) {
   // scan reads its candidates contiguously rather than through order_ (grains are stored in
   // another cell order, Simulation's, so order_ jumps about memory).
   sorted_.resize(n);
-  for (std::size_t p = 0; p < n; ++p) {
-    const std::uint32_t i = order_[p];
-    sorted_[p] = {g.x[i], g.y[i], g.z[i], g.radius[i]};
-  }
+  over_grains([&](unsigned, std::size_t from, std::size_t to) {
+    for (std::size_t p = from; p < to; ++p) {
+      const std::uint32_t i = order_[p];
+      sorted_[p] = {g.x[i], g.y[i], g.z[i], g.radius[i]};
+    }
+  });
   thread_pairs_.resize(parts);
   thread_grids_.resize(2 * parts);
   std::vector<NeighborBuildWork> thread_work(parts);
