@@ -1,8 +1,8 @@
 // Eight grains' values in one vector (GCC/clang vector extensions: AVX-512 registers, or two
 // to four narrower ones on other builds), and the helpers that arithmetic is written with
 // once, for eight grains or for one (T = Lanes8 or double, the lanes doing exactly the scalar
-// operations: the same bits either way). The kick/drift pass (Simulation::step) and the
-// periodic seam (periodic.hpp) use them.
+// operations: the same bits either way). The kick/drift pass (Simulation::step), the periodic
+// seam (periodic.hpp) and the neighbour list's scan (keep_lanes) use them.
 #pragma once
 
 #include <cmath>
