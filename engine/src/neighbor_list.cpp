@@ -149,7 +149,7 @@ void NeighborList::build(const GrainArrays& g) {
       first[t] = c;
     }
   }
-  // The grains' centres and reaches in cell order: a cell's grains are a run of these, so the
+  // The grains' centres and radii in cell order: a cell's grains are a run of these, so the
   // scan reads its candidates contiguously rather than through order_ (grains are stored in
   // another cell order, Simulation's, so order_ jumps about memory).
   sorted_.resize(n);
@@ -294,26 +294,13 @@ void NeighborList::build(const GrainArrays& g) {
   for (const auto& pairs : thread_pairs_)
     for (const auto& [i, j] : pairs) partners_[row_count_[i]++] = j;
   pair_rows_.resize(partners_.size());
-  auto sort_rows = [&](std::size_t from, std::size_t to) {
+  over_grains([&](unsigned, std::size_t from, std::size_t to) {
     for (std::size_t i = from; i < to; ++i) {
       std::sort(partners_.begin() + offsets_[i], partners_.begin() + offsets_[i + 1]);
       std::fill(pair_rows_.begin() + offsets_[i], pair_rows_.begin() + offsets_[i + 1],
                 static_cast<std::uint32_t>(i));
     }
-  };
-#ifdef _OPENMP
-  if (parts > 1) {
-#pragma omp parallel num_threads(parts)
-    {
-      const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
-      sort_rows(n * t / parts, n * (t + 1) / parts);
-    }
-  } else {
-    sort_rows(0, n);
-  }
-#else
-  sort_rows(0, n);
-#endif
+  });
 
   // The scratch of a build is half the list's memory again: give it back (a rebuild every few
   // dozen steps reallocates it at a cost the build itself dwarfs).

@@ -204,8 +204,9 @@ struct Simulation::Impl {
     std::chrono::steady_clock::time_point end;  // of the thread's kicks, in the last evaluation
   };
   std::vector<PhaseClock> phase_clocks;  // per thread (thread_phase_times())
-  // Per thread: the last force evaluation whose rows it has done, for the threads that add its
-  // spill without a barrier between (compute_forces_impl, after_every_thread false).
+  // Per thread: the last force evaluation whose spilling rows it has done (its spill complete),
+  // for the threads that add that spill without a barrier between (compute_forces_impl,
+  // after_every_thread false).
   struct alignas(64) RowsDone {
     std::atomic<std::uint64_t> evaluation{0};
   };
@@ -435,7 +436,7 @@ Simulation::PairSprings Simulation::reorder_grains() {
     v->swap(scratch);
   }
   auto permute = [&](auto& v, std::size_t per) {
-    auto out = v;
+    std::remove_reference_t<decltype(v)> out(v.size());
     for (std::size_t k = 0; k < n; ++k)
       for (std::size_t c = 0; c < per; ++c) out[k * per + c] = v[std::size_t{order[k]} * per + c];
     v.swap(out);
@@ -875,8 +876,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
         // No barrier: thread t's grains are final once its walls and the spills onto them are.
         // Nothing else of this evaluation is read before the region's end: a thread's rows
         // read only grains from its first row on; those that read grains beyond its range ran
-        // first, and the grains' owners wait for the spill published after them (spill_done
-        // above) before they kick.
+        // first, and the grains' owners wait for the spill published after them (body, end of
+        // its first run of rows) before they kick.
         walls(t);
         const double waited = gather(t, evaluation);
         const Clock::time_point kicks_start = Clock::now();

@@ -41,7 +41,8 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> listed(const NeighborList& 
 
 TEST(NeighbourList, HoldsExactlyThePairsWithinReachWhateverTheThreads) {
   constexpr double kLength = 20, kWidth = 12, kSkin = 0.2;
-  const GrainArrays g = channel_grains(3000, 5);
+  // Enough grains (past 2 x 2048) that the build's passes over all grains run on two threads.
+  const GrainArrays g = channel_grains(5000, 5);
   std::vector<std::pair<std::uint32_t, std::uint32_t>> expected;
   for (std::uint32_t i = 0; i < g.size(); ++i)
     for (std::uint32_t j = i + 1; j < g.size(); ++j) {
