@@ -93,22 +93,27 @@ void NeighborList::build(const GrainArrays& g) {
       packed.swap(sorted);
     }
     for (std::size_t k = 0; k < n; ++k) order_[k] = static_cast<std::uint32_t>(packed[k]);
+    // The keys in cell order are the packed values' upper halves: read in order, not gathered.
+    for (std::size_t k = 0; k < n; ++k) sorted[k] = packed[k] >> 32;
+    keys_.swap(sorted);
   } else {
     std::iota(order_.begin(), order_.end(), 0u);
     std::sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
       return keys_[a] != keys_[b] ? keys_[a] < keys_[b] : a < b;
     });
+    std::vector<std::uint64_t> in_order(n);
+    for (std::size_t k = 0; k < n; ++k) in_order[k] = keys_[order_[k]];
+    keys_.swap(in_order);
   }
-  cell_keys_.clear();
-  cell_start_.clear();
-  for (std::size_t k = 0; k < n; ++k) {
-    const std::uint64_t key = keys_[order_[k]];
-    if (cell_keys_.empty() || cell_keys_.back() != key) {
-      cell_keys_.push_back(key);
-      cell_start_.push_back(static_cast<std::uint32_t>(k));
-    }
-  }
-  cell_start_.push_back(static_cast<std::uint32_t>(n));
+  // keys_ is in cell order from here on. The occupied cells: runs of equal keys, counted first
+  // so that each array is allocated once.
+  std::size_t occupied = 0;
+  for (std::size_t k = 0; k < n; ++k) occupied += k == 0 || keys_[k] != keys_[k - 1];
+  cell_keys_.resize(occupied);
+  cell_start_.resize(occupied + 1);
+  for (std::size_t k = 0, c = 0; k < n; ++k)
+    if (k == 0 || keys_[k] != keys_[k - 1]) cell_keys_[c] = keys_[k], cell_start_[c++] = static_cast<std::uint32_t>(k);
+  cell_start_[occupied] = static_cast<std::uint32_t>(n);
 
   // Each pair of cells once: a cell meets the cells of larger key, which are in its own layer
   // (z) or the next one. The two layers are looked up in dense (x, y) grids of cell numbers,

@@ -391,19 +391,37 @@ void Simulation::carry_springs(std::span<const std::uint32_t> old_off,
   Impl& m = *impl_;
   std::vector<double> sx(part.size(), 0.0), sy(part.size(), 0.0), sz(part.size(), 0.0);
   const std::size_t n = grains_.size();
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint32_t a = old_off[i], b = off[i];
-    while (a < old_off[i + 1] && b < off[i + 1]) {
-      if (old_part[a] < part[b]) {
-        ++a;
-      } else if (part[b] < old_part[a]) {
-        ++b;
-      } else {
-        sx[b] = old_sx[a], sy[b] = old_sy[a], sz[b] = old_sz[a];
-        ++a, ++b;
+  // Rows are independent: on the simulation's threads, each over a run of rows (on a fast
+  // dilute flow, which rebuilds every few dozen steps, this was serial work of each build).
+  auto carry_rows = [&](std::size_t first, std::size_t end) {
+    for (std::size_t i = first; i < end; ++i) {
+      std::uint32_t a = old_off[i], b = off[i];
+      while (a < old_off[i + 1] && b < off[i + 1]) {
+        if (old_part[a] < part[b]) {
+          ++a;
+        } else if (part[b] < old_part[a]) {
+          ++b;
+        } else {
+          sx[b] = old_sx[a], sy[b] = old_sy[a], sz[b] = old_sz[a];
+          ++a, ++b;
+        }
       }
     }
+  };
+  const unsigned parts = static_cast<unsigned>(std::clamp<std::size_t>(m.threads, 1, std::max<std::size_t>(n / 2048, 1)));
+#ifdef _OPENMP
+  if (parts > 1) {
+#pragma omp parallel num_threads(parts)
+    {
+      const auto t = static_cast<std::size_t>(omp_get_thread_num());
+      carry_rows(n * t / parts, n * (t + 1) / parts);
+    }
+  } else {
+    carry_rows(0, n);
   }
+#else
+  carry_rows(0, n);
+#endif
   m.spring_x.swap(sx);
   m.spring_y.swap(sy);
   m.spring_z.swap(sz);

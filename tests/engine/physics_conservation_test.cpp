@@ -316,6 +316,31 @@ TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
   EXPECT_EQ(a.energy().dissipated_sliding, b.energy().dissipated_sliding);
 }
 
+// On two threads the springs are carried across a rebuild by both, each over a run of rows
+// (from 4,096 grains on): every lasting contact must keep its spring as on one thread. The two
+// runs add their forces in different orders, so they agree to rounding only, amplified by the
+// bed's chaos; a row carried wrongly drops or misplaces springs, which moves the grains by far
+// more within a few steps (the springs hold forces of order mg).
+TEST(ContactHistory, CarriedAcrossRebuildsOnTwoThreadsAsOnOne) {
+  Scene one = test::bed_scene(test::fcc_bed(12, 12, 9, 0.1, 13));  // 5,184 grains
+  one.neighbor_skin = 0.002;                                     // a rebuild every few steps
+  Scene two = one;
+  two.threads = 2;
+  Simulation a(one), b(two);
+  a.step(1000);
+  b.step(1000);
+  test::report("rebuilds_two_threads", static_cast<double>(b.neighbor_rebuilds()));
+  test::report("contacts", static_cast<double>(b.contact_count()));
+  EXPECT_GE(b.neighbor_rebuilds(), 15u);
+  ASSERT_GT(b.contact_count(), 2500u) << "springs to carry";
+  const std::vector<GrainInit> ga = a.grain_states(), gb = b.grain_states();
+  double worst = 0;
+  for (std::size_t i = 0; i < ga.size(); ++i)
+    worst = std::max({worst, (ga[i].velocity - gb[i].velocity).norm(), (ga[i].spin - gb[i].spin).norm()});
+  test::report("max_velocity_or_spin_difference", worst);
+  EXPECT_LT(worst, 1e-9);  // 7e-12 measured; one row of a thread's run left out: 0.017
+}
+
 // The adaptive skin (Scene::neighbor_skin_min) changes only which open pairs are listed: with
 // one thread the run is the fixed skin's bit for bit, while a bed that moves little lists its
 // pairs with a smaller skin (fewer pairs to test).
