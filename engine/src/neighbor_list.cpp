@@ -169,7 +169,11 @@ void NeighborList::build(const GrainArrays& g) {
   std::vector<NeighborBuildWork> thread_work(parts);
   const std::size_t expected = partners_.capacity() + partners_.capacity() / 8;  // about the last list
   auto scan = [&](unsigned t) {
-    std::vector<std::pair<std::uint32_t, std::uint32_t>>& pairs = thread_pairs_[t];
+    // The thread's pairs in a vector of its own while it scans (handed back at the end): the
+    // vectors of thread_pairs_ sit side by side, and their ends, written at every pair, would
+    // share a cache line between the threads.
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
+    pairs.swap(thread_pairs_[t]);
     std::vector<std::uint32_t>* const grid = &thread_grids_[2 * t];
     pairs.clear();
     pairs.reserve(expected / parts + 64);
@@ -222,7 +226,7 @@ void NeighborList::build(const GrainArrays& g) {
         for (std::size_t h = 0; h < found; ++h) pairs.emplace_back(std::min(i, hits[h]), std::max(i, hits[h]));
       }
     };
-    if (first[t] >= first[t + 1]) return void(thread_work[t] = work);
+    if (first[t] >= first[t + 1]) return thread_pairs_[t].swap(pairs), void(thread_work[t] = work);
     // The layers that hold the part's cells: each entered whole, its cells of the part scanned.
     const std::size_t l_first = static_cast<std::size_t>(
         std::upper_bound(layer_begins_.begin(), layer_begins_.end() - 1, first[t]) - layer_begins_.begin() - 1);
@@ -272,6 +276,7 @@ void NeighborList::build(const GrainArrays& g) {
       clear(grid[0], layer_begin, layer_end);
       clear(grid[1], layer_end, next_end);
     }
+    thread_pairs_[t].swap(pairs);
     thread_work[t] = work;
   };
 #ifdef _OPENMP
