@@ -249,10 +249,12 @@ struct Simulation::Impl {
     for (unsigned t = 0; t < threads; ++t) {
       std::uint32_t top = 0;  // one past the highest partner of the thread's rows
       spill_rows[t] = rows[t + 1];
+      // A row's partners are sorted: its last is its highest.
       for (std::uint32_t i = rows[t]; i < rows[t + 1]; ++i)
-        for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
-          top = std::max(top, partners[k] + 1);
-          if (partners[k] >= rows[t + 1]) spill_rows[t] = std::min(spill_rows[t], i);
+        if (offsets[i + 1] > offsets[i]) {
+          const std::uint32_t highest = partners[offsets[i + 1] - 1];
+          top = std::max(top, highest + 1);
+          if (highest >= rows[t + 1]) spill_rows[t] = std::min(spill_rows[t], i);
         }
       Spill& s = spills[t];
       s.begin = rows[t + 1];
