@@ -124,9 +124,15 @@ void NeighborList::build(const GrainArrays& g) {
   const std::size_t layer_size = static_cast<std::size_t>(nx * ny);
   const std::size_t cells = cell_keys_.size();
   auto layer_of = [&](std::size_t c) { return static_cast<std::int64_t>(cell_keys_[c] / layer_size); };
+  // The keys are sorted: a layer begins at the first key past the last layer's, one division
+  // a layer instead of two a cell (a fast dilute flow holds thousands of cells and rebuilds
+  // every few dozen steps).
   layer_begins_.clear();
-  for (std::size_t c = 0; c < cells; ++c)
-    if (c == 0 || layer_of(c) != layer_of(c - 1)) layer_begins_.push_back(static_cast<std::uint32_t>(c));
+  for (std::uint64_t c = 0, next_layer_key = 0; c < cells; ++c)
+    if (c == 0 || cell_keys_[c] >= next_layer_key) {
+      layer_begins_.push_back(static_cast<std::uint32_t>(c));
+      next_layer_key = (cell_keys_[c] / layer_size + 1) * layer_size;
+    }
   layer_begins_.push_back(static_cast<std::uint32_t>(cells));
   const std::size_t layers = layer_begins_.size() - 1;
   const unsigned parts = static_cast<unsigned>(std::clamp<std::size_t>(threads_, 1, std::max<std::size_t>(cells, 1)));
