@@ -323,7 +323,7 @@ TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
 // more within a few steps (the springs hold forces of order mg).
 TEST(ContactHistory, CarriedAcrossRebuildsOnTwoThreadsAsOnOne) {
   Scene one = test::bed_scene(test::fcc_bed(12, 12, 9, 0.1, 13));  // 5,184 grains
-  one.neighbor_skin = 0.002;                                     // a rebuild every few steps
+  one.neighbor_skin = 0.002;                                     // a rebuild every few dozen steps
   Scene two = one;
   two.threads = 2;
   Simulation a(one), b(two);
