@@ -114,19 +114,22 @@ def cmd_table(a):
             return "thread" if c.split("@")[0] in ours else "rank"
         for c in ours + peers:  # a peer's ranks split the grains statically too
             u = unit(c)
-            pairs += [(c + "@cpu2", 1, c, 1), (c, 2, c + "@cpu2", 1), (c, 2, "slower", 1)]
+            pairs += [(c + "@cpu2", 1, c, 1), (c, 2, c + "@cpu2", 1), (c, 2, "slower", 1), (c, 2, "mean", 1)]
             labels[(c + "@cpu2", 1, c, 1)] = "%s 1 %s, second CPU / first" % (c, u)
             labels[(c, 2, c + "@cpu2", 1)] = "%s 2 / %s 1 %s on the second CPU" % (c, c, u)
             labels[(c, 2, "slower", 1)] = "%s 2 / %s 1 %s on the slower CPU" % (c, c, u)
+            labels[(c, 2, "mean", 1)] = "%s 2 / %s 1 %s, mean of the two CPUs" % (c, c, u)
         for c1, t1, c2, t2 in pairs:
-            if c2 == "slower":
-                # per repeat, the slower of the one-thread runs on the two CPUs: a static
-                # partition runs two threads at the slower vCPU's pace
+            if c2 in ("slower", "mean"):
+                # per repeat, the slower of the one-thread runs on the two CPUs (a static
+                # partition runs two threads at the slower vCPU's pace) or their mean (what
+                # the two CPUs give one thread each, the fair reference when they drift apart)
                 both = [(c1, 1), (c1 + "@cpu2", 1)]
                 if (c1, t1) not in runs or any(k not in runs for k in both):
                     continue
                 reps = sorted(set(runs[(c1, t1)]).intersection(*(runs[k] for k in both)))
-                r = [runs[(c1, t1)][i][col] / min(runs[k][i][col] for k in both) for i in reps]
+                combine = min if c2 == "slower" else statistics.mean
+                r = [runs[(c1, t1)][i][col] / combine([runs[k][i][col] for k in both]) for i in reps]
             else:
                 if (c1, t1) not in runs or (c2, t2) not in runs:
                     continue

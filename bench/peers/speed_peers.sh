@@ -26,8 +26,9 @@
 #              hour later; pinned, a one-thread ratio compares the two codes on one core.
 #   --each-cpu   with --cpus A,B: every one-thread (one-rank) run of every code also on B (rows
 #              "dem@cpu2", "lammps@cpu2"), and the two-thread (two-rank) ratio also against the
-#              slower of the two one-thread runs of each repeat: a static partition runs two
-#              threads at the slower vCPU's pace, and so do a peer's two ranks
+#              slower of the two one-thread runs of each repeat (a static partition runs two
+#              threads at the slower vCPU's pace, and so do a peer's two ranks) and against
+#              their mean (what the two CPUs give one thread each)
 #   --check N  instead of timing: LAMMPS and LIGGGHTS on 1 rank for N steps (default 500)
 #              from the scene's start state, <v_x> and kinetic energies side by side
 #   --check-mu MU  the check with friction MU for every contact (e.g. 1000: no contact slides,
