@@ -190,7 +190,26 @@ struct Simulation::Impl {
   struct Spill {
     std::uint32_t begin = 0, size = 0;  // grains [begin, begin + size)
     std::vector<double> values;         // stride per grain, as Impl::loads
-    void clear() { std::fill(values.begin(), values.end(), 0.0); }
+    // Which grains received something, a bit each: the others' values are zeros, and adding
+    // them would change no sum (a sum that starts at +0 is never -0), so only these are added
+    // and cleared. A dilute flow's spill is mostly such zeros: its 400-odd grains have a few
+    // contacts between them, and the next thread read them all from the other core's cache.
+    std::vector<std::uint64_t> touched;
+    void touch(std::uint32_t k) { touched[k >> 6] |= std::uint64_t{1} << (k & 63); }
+    template <typename Grain>
+    void for_touched(std::uint32_t from, std::uint32_t to, Grain&& grain) const {  // k in [from, to)
+      for (std::uint32_t w = from >> 6; w < touched.size() && w * 64 < to; ++w)
+        for (std::uint64_t bits = touched[w]; bits; bits &= bits - 1) {
+          const std::uint32_t k = w * 64 + static_cast<std::uint32_t>(std::countr_zero(bits));
+          if (k >= from && k < to) grain(k);
+        }
+    }
+    void clear(int stride) {
+      for_touched(0, size, [&](std::uint32_t k) {
+        std::fill_n(values.data() + std::size_t{k} * stride, stride, 0.0);
+      });
+      std::fill(touched.begin(), touched.end(), 0);
+    }
   };
   struct alignas(64) Sums {  // one cache line each: no false sharing between threads
     double elastic = 0, springs = 0, tangential_damping = 0;
@@ -259,7 +278,8 @@ struct Simulation::Impl {
       Spill& s = spills[t];
       s.begin = rows[t + 1];
       s.size = top > s.begin ? top - s.begin : 0;
-      s.values.resize(std::size_t{s.size} * stride);
+      s.values.assign(std::size_t{s.size} * stride, 0.0);
+      s.touched.assign((s.size + 63) / 64, 0);
       // Spills of a list with far partners (grains in no spatial order) would keep all that
       // memory: give back what is much more than needed.
       if (s.values.capacity() > 2 * s.values.size() + 1024) s.values.shrink_to_fit();
@@ -587,8 +607,12 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
       else
         to_j.v[0] = -to_i.v[0], to_j.v[1] = Lanes{-fz, tx}, to_j.v[2] = Lanes{ty, tz};
     }
-    double* const load_j = j < end ? loads + std::size_t{j} * kStride
-                                   : spill.values.data() + std::size_t{j - spill.begin} * kStride;
+    double* load_j = loads + std::size_t{j} * kStride;
+    if (j >= end) {
+      const std::uint32_t k = j - spill.begin;
+      spill.touch(k);
+      load_j = spill.values.data() + std::size_t{k} * kStride;
+    }
     add_into(load_j, to_j, kUsed);
   };
   auto add_sums = [](Impl::Sums& sums, const auto& b, std::size_t q, double reach,
@@ -618,7 +642,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
       for (std::uint32_t i = first; i < end; ++i)
         start_loads<kAudit>(loads + std::size_t{i} * kStride, g.mass[i], gravity);
     Impl::Spill& spill = m.spills[t];
-    spill.clear();
+    spill.clear(kStride);
     Impl::Sums sums;
     Impl::Batch& b = *m.batches[t];
     // Local copies: accessed through the closure, the arrays' addresses would be reloaded at
@@ -845,10 +869,11 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           waited += std::chrono::duration<double>(std::chrono::steady_clock::now() - from).count();
         }
       }
-      double* const to = loads + std::size_t{lo} * kStride;
-      const double* const from = s.values.data() + std::size_t{lo - s.begin} * kStride;
-      const std::size_t count = std::size_t{hi - lo} * kStride;
-      for (std::size_t c = 0; c < count; ++c) to[c] += from[c];
+      s.for_touched(lo - s.begin, hi - s.begin, [&](std::uint32_t k) {
+        double* const to = loads + (std::size_t{s.begin} + k) * kStride;
+        const double* const from = s.values.data() + std::size_t{k} * kStride;
+        for (int c = 0; c < kStride; ++c) to[c] += from[c];
+      });
     }
     return waited;
   };
