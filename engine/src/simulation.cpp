@@ -190,10 +190,11 @@ struct Simulation::Impl {
   struct Spill {
     std::uint32_t begin = 0, size = 0;  // grains [begin, begin + size)
     std::vector<double> values;         // stride per grain, as Impl::loads
-    // Which grains received something, a bit each: the others' values are zeros, and adding
-    // them would change no sum (a sum that starts at +0 is never -0), so only these are added
-    // and cleared. A dilute flow's spill is mostly such zeros: its 400-odd grains have a few
-    // contacts between them, and the next thread read them all from the other core's cache.
+    // Which grains received something, a bit each: the others' values are +0, and x + +0 is x
+    // for every x but -0 (which a load can be only where its weight is, at an inclination of
+    // exactly -0: then that zero keeps its sign, and nothing else changes), so only these are
+    // added and cleared. A dilute flow's spill is mostly such zeros: its 400-odd grains have a
+    // few contacts between them, and the next thread read them all from the other core's cache.
     std::vector<std::uint64_t> touched;
     void touch(std::uint32_t k) { touched[k >> 6] |= std::uint64_t{1} << (k & 63); }
     template <typename Grain>
