@@ -6,6 +6,7 @@
 #include <limits>
 #include <numeric>
 
+#include "grain_runs.hpp"
 #include "lanes.hpp"
 #include "periodic.hpp"
 
@@ -21,24 +22,10 @@ void NeighborList::build(const GrainArrays& g) {
   previous_offsets_.swap(offsets_);
   previous_partners_.swap(partners_);
 
-  // The passes over all grains run on the build's threads, each over a contiguous run: the
-  // simulation's threads own such runs, so each reads mostly lines already in its cache (run
-  // by the main thread alone, they were a fifth of a dilute flow's build on two threads).
-  const unsigned grain_parts =
-      static_cast<unsigned>(std::clamp<std::size_t>(threads_, 1, std::max<std::size_t>(n / 2048, 1)));
-  auto over_grains = [&](auto&& body) {
-#ifdef _OPENMP
-    if (grain_parts > 1) {
-#pragma omp parallel num_threads(grain_parts)
-      {
-        const auto t = static_cast<unsigned>(omp_get_thread_num());
-        body(t, n * t / grain_parts, n * (t + 1) / grain_parts);
-      }
-      return;
-    }
-#endif
-    for (unsigned t = 0; t < grain_parts; ++t) body(t, n * t / grain_parts, n * (t + 1) / grain_parts);
-  };
+  // The passes over all grains run on the build's threads (grain_runs.hpp; run by the main
+  // thread alone, they were a fifth of a dilute flow's build on two threads).
+  const unsigned grain_parts = grain_runs(threads_, n);
+  auto over_grains = [&](auto&& body) { over_grain_runs(grain_parts, n, body); };
   x_at_build_.resize(n), y_at_build_.resize(n), z_at_build_.resize(n);
   std::vector<double> part_r_max(grain_parts, 0.0), part_z_min(grain_parts, 0.0);
   over_grains([&](unsigned t, std::size_t from, std::size_t to) {
@@ -107,12 +94,13 @@ void NeighborList::build(const GrainArrays& g) {
   }
   // keys_ is in cell order from here on. The occupied cells: runs of equal keys, counted first
   // so that each array is allocated once.
+  auto starts_cell = [&](std::size_t k) { return k == 0 || keys_[k] != keys_[k - 1]; };
   std::size_t occupied = 0;
-  for (std::size_t k = 0; k < n; ++k) occupied += k == 0 || keys_[k] != keys_[k - 1];
+  for (std::size_t k = 0; k < n; ++k) occupied += starts_cell(k);
   cell_keys_.resize(occupied);
   cell_start_.resize(occupied + 1);
   for (std::size_t k = 0, c = 0; k < n; ++k)
-    if (k == 0 || keys_[k] != keys_[k - 1]) cell_keys_[c] = keys_[k], cell_start_[c++] = static_cast<std::uint32_t>(k);
+    if (starts_cell(k)) cell_keys_[c] = keys_[k], cell_start_[c++] = static_cast<std::uint32_t>(k);
   cell_start_[occupied] = static_cast<std::uint32_t>(n);
 
   // Each pair of cells once: a cell meets the cells of larger key, which are in its own layer

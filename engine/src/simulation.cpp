@@ -19,6 +19,7 @@
 
 #include "dem/contact_law.hpp"
 #include "find_contacts.hpp"
+#include "grain_runs.hpp"
 #include "initial_packing.hpp"
 #include "lanes.hpp"
 #include "neighbor_list.hpp"
@@ -431,20 +432,8 @@ void Simulation::carry_springs(std::span<const std::uint32_t> old_off,
       }
     }
   };
-  const unsigned parts = static_cast<unsigned>(std::clamp<std::size_t>(m.threads, 1, std::max<std::size_t>(n / 2048, 1)));
-#ifdef _OPENMP
-  if (parts > 1) {
-#pragma omp parallel num_threads(parts)
-    {
-      const auto t = static_cast<std::size_t>(omp_get_thread_num());
-      carry_rows(n * t / parts, n * (t + 1) / parts);
-    }
-  } else {
-    carry_rows(0, n);
-  }
-#else
-  carry_rows(0, n);
-#endif
+  over_grain_runs(grain_runs(m.threads, n), n,
+                  [&](unsigned, std::size_t first, std::size_t end) { carry_rows(first, end); });
   m.spring_x.swap(sx);
   m.spring_y.swap(sy);
   m.spring_z.swap(sz);
