@@ -5,6 +5,7 @@
 #include <bit>
 #include <chrono>
 #include <cstring>
+#include <exception>
 #include <limits>
 #include <memory>
 #include <numeric>
@@ -232,6 +233,12 @@ struct Simulation::Impl {
     std::atomic<std::uint64_t> evaluation{0};
   };
   std::unique_ptr<RowsDone[]> rows_done;
+  // Per thread: the last evaluation it has kicked after, when several run in one parallel
+  // region (compute_forces_impl's `next`); and the last whose step thread 0 has ended there
+  // (`next` run), which the other threads wait for before the next evaluation or the region's
+  // end.
+  std::unique_ptr<RowsDone[]> kicked;
+  RowsDone stepped;
   unsigned rows_done_threads = 0;
   std::uint64_t evaluations = 0;  // those without a barrier, counted from 1
   std::vector<std::uint32_t> rows;
@@ -510,8 +517,8 @@ Simulation::PairSprings Simulation::reorder_grains() {
 }
 
 template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction,
-          bool kAudit, typename AfterForces>
-void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, bool after_every_thread) {
+          bool kAudit, typename AfterForces, typename Next>
+void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, bool after_every_thread, Next&& next) {
   using L = LoadLayout<kAudit>;
   constexpr int kStride = L::kStride;
   GrainArrays& g = grains_;
@@ -527,7 +534,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   const bool clip_wall = scene_.grain_wall.clip_attractive_normal;
   if (m.partitioned_build != m.neighbors.builds()) m.partition(n, offsets, partners);
   const unsigned threads = m.threads;
-  const bool loads_are_weights = m.loads_are_weights;
+  bool loads_are_weights = m.loads_are_weights;  // per evaluation (the region may run several)
   m.loads_are_weights = false;  // the sums below overwrite them (step() says when kicks left weights)
   const double* const radius = g.radius.data();
   double* const loads = m.loads.data();
@@ -875,44 +882,84 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   auto seconds = [](Clock::time_point from, Clock::time_point to) {
     return std::chrono::duration<double>(to - from).count();
   };
+  // The evaluation's totals, once every thread's sums are final.
+  auto total_sums = [&] {
+    double elastic = 0, springs = 0, tangential_damping = 0;
+    std::size_t contacts = 0;
+    double deepest = 0;
+    std::uint32_t deepest_i = 0, deepest_j = 0;
+    for (unsigned t = 0; t < threads; ++t) {
+      const Impl::Sums& s = m.sums[t];
+      elastic += s.elastic;
+      springs += s.springs;
+      tangential_damping += s.tangential_damping;
+      contacts += s.contacts;
+      if (s.deepest > deepest) {
+        deepest = s.deepest;
+        deepest_i = s.deepest_i;
+        deepest_j = s.deepest_j;
+      }
+    }
+    m.elastic = elastic;
+    m.dissipated.tangential_damping += tangential_damping;
+    // The springs' energy changed without work (resets, opened contacts) or with the work the
+    // tangential forces do in the kicks: either way, what they do not keep is lost.
+    m.add_tangential_loss(m.spring_energy - springs);
+    m.spring_energy = springs;
+    m.contacts = contacts;
+    m.deepest_overlap = deepest;
+    m.deepest_i = deepest_i;
+    m.deepest_j = deepest_j;
+  };
+
   if (threads > 1) {
     // Each grain's sum: its rows' and its own row's contributions, its walls, then the spills
     // of earlier threads, in thread order, in both forms of the region below (the same bits
     // whichever runs).
-    const std::uint64_t evaluation = after_every_thread ? 0 : ++m.evaluations;
+    std::uint64_t evaluation = after_every_thread ? 0 : ++m.evaluations;
     if (m.rows_done_threads != threads) {
       m.rows_done.reset(new Impl::RowsDone[threads]);
+      m.kicked.reset(new Impl::RowsDone[threads]);
       m.rows_done_threads = threads;
     }
+    // Without barriers, the region runs evaluations until `next` (thread 0, once every thread
+    // has kicked) says to stop: a fork and a join per step cost the threads about 3 us on
+    // these hosts with libgomp's default waits, and tens of microseconds with passive ones
+    // (docs/performance.md, nineteenth session). What `next` throws ends the region and is
+    // thrown after it.
+    bool another = false;
+    std::exception_ptr failure;
 #ifdef _OPENMP
 #pragma omp parallel num_threads(threads)
     {
       const unsigned t = static_cast<unsigned>(omp_get_thread_num());
       Impl::PhaseClock& clock = m.phase_clocks[t];
       ThreadPhaseTimes& times = clock.times;
-      const Clock::time_point start = Clock::now();
-      body(t, evaluation);  // 0 with the barriers: nothing published
-      const Clock::time_point rows_done = Clock::now();
-      times.rows += seconds(start, rows_done);
-      if (after_every_thread) {
+      do {
+        const Clock::time_point start = Clock::now();
+        body(t, evaluation);  // 0 with the barriers: nothing published
+        const Clock::time_point rows_done = Clock::now();
+        times.rows += seconds(start, rows_done);
+        if (after_every_thread) {
 #pragma omp barrier
-        const Clock::time_point walls_start = Clock::now();
-        walls(t);
-        gather(t, 0);
-        const Clock::time_point walls_done = Clock::now();
+          const Clock::time_point walls_start = Clock::now();
+          walls(t);
+          gather(t, 0);
+          const Clock::time_point walls_done = Clock::now();
 #pragma omp barrier
-        const Clock::time_point kicks_start = Clock::now();
-        times.wait_rows += seconds(rows_done, walls_start), times.walls += seconds(walls_start, walls_done);
-        times.wait_walls += seconds(walls_done, kicks_start);
-        after_forces(t);
-        clock.end = Clock::now();
-        times.kicks += seconds(kicks_start, clock.end);
-      } else {
+          const Clock::time_point kicks_start = Clock::now();
+          times.wait_rows += seconds(rows_done, walls_start), times.walls += seconds(walls_start, walls_done);
+          times.wait_walls += seconds(walls_done, kicks_start);
+          after_forces(t);
+          clock.end = Clock::now();
+          times.kicks += seconds(kicks_start, clock.end);
+          break;
+        }
         // No barrier: thread t's grains are final once its walls and the spills onto them are.
-        // Nothing else of this evaluation is read before the region's end: a thread's rows
-        // read only grains from its first row on; those that read grains beyond its range ran
-        // first, and the grains' owners wait for the spill published after them (body, end of
-        // its first run of rows) before they kick.
+        // Nothing else of this evaluation is read before every thread has kicked: a thread's
+        // rows read only grains from its first row on; those that read grains beyond its
+        // range ran first, and the grains' owners wait for the spill published after them
+        // (body, end of its first run of rows) before they kick.
         walls(t);
         const double waited = gather(t, evaluation);
         const Clock::time_point kicks_start = Clock::now();
@@ -920,51 +967,57 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
         after_forces(t);
         clock.end = Clock::now();
         times.kicks += seconds(kicks_start, clock.end);
-      }
+        // Thread 0 ends the step (and may begin the next) once all have kicked; the others
+        // wait for it, then read whether there is another evaluation, and which.
+        if (t == 0) {
+          for (unsigned u = 1; u < threads; ++u) wait_for(m.kicked[u].evaluation, evaluation);
+          const Clock::time_point all_kicked = Clock::now();
+          for (Impl::PhaseClock& c : m.phase_clocks) c.times.wait_end += seconds(c.end, all_kicked);
+          const std::uint64_t ended = evaluation;
+          another = false;
+          try {
+            total_sums();
+            another = next();
+          } catch (...) {
+            failure = std::current_exception();
+          }
+          if (another) {
+            evaluation = ++m.evaluations;
+            loads_are_weights = m.loads_are_weights;
+            m.loads_are_weights = false;
+          }
+          m.stepped.evaluation.store(ended, std::memory_order_release);
+          m.stepped.evaluation.notify_all();
+        } else {
+          const std::uint64_t ended = evaluation;
+          m.kicked[t].evaluation.store(ended, std::memory_order_release);
+          m.kicked[t].evaluation.notify_one();
+          wait_for(m.stepped.evaluation, ended);
+        }
+      } while (another);
     }
 #endif
-    const Clock::time_point region_done = Clock::now();
-    for (Impl::PhaseClock& clock : m.phase_clocks) clock.times.wait_end += seconds(clock.end, region_done);
+    if (after_every_thread) {
+      const Clock::time_point region_done = Clock::now();
+      for (Impl::PhaseClock& clock : m.phase_clocks) clock.times.wait_end += seconds(clock.end, region_done);
+      total_sums();
+    } else if (failure) {
+      std::rethrow_exception(failure);
+    }
   } else {  // not timed: one thread does not wait, and perf shows its phases
     body(0, 0);
     walls(0);
     after_forces(0u);
+    total_sums();
   }
-
-  double elastic = 0, springs = 0, tangential_damping = 0;
-  std::size_t contacts = 0;
-  double deepest = 0;
-  std::uint32_t deepest_i = 0, deepest_j = 0;
-  for (unsigned t = 0; t < threads; ++t) {
-    const Impl::Sums& s = m.sums[t];
-    elastic += s.elastic;
-    springs += s.springs;
-    tangential_damping += s.tangential_damping;
-    contacts += s.contacts;
-    if (s.deepest > deepest) {
-      deepest = s.deepest;
-      deepest_i = s.deepest_i;
-      deepest_j = s.deepest_j;
-    }
-  }
-  m.elastic = elastic;
-  m.dissipated.tangential_damping += tangential_damping;
-  // The springs' energy changed without work (resets, opened contacts) or with the work the
-  // tangential forces do in the kicks: either way, what they do not keep is lost.
-  m.add_tangential_loss(m.spring_energy - springs);
-  m.spring_energy = springs;
-  m.contacts = contacts;
-  m.deepest_overlap = deepest;
-  m.deepest_i = deepest_i;
-  m.deepest_j = deepest_j;
 }
 
 void Simulation::compute_forces(bool advance) {
-  compute_forces(advance, [](unsigned) {});
+  compute_forces(advance, [](unsigned) {}, true, [] { return false; });
 }
 
-template <typename AfterForces>
-void Simulation::compute_forces(bool advance, AfterForces&& after_forces, bool after_every_thread) {
+template <typename AfterForces, typename Next>
+void Simulation::compute_forces(bool advance, AfterForces&& after_forces, bool after_every_thread, Next&& next) {
   // One kernel per combination the scene needs, chosen here, not inside the contact loop: a
   // frictionless pair type computes no tangential force, history or torque; a run without the
   // energy audit keeps no dissipative or tangential sums per grain.
@@ -975,18 +1028,18 @@ void Simulation::compute_forces(bool advance, AfterForces&& after_forces, bool a
   const int which = (gg ? 8 : 0) | (fg ? 4 : 0) | (gw ? 2 : 0) | (fw ? 1 : 0);
   auto with_audit = [&]<bool kAudit>() {
     switch (which) {
-      case 15: return compute_forces_impl<kHistory, true, kHistory, true, kAudit>(advance, after_forces, after_every_thread);
-      case 14: return compute_forces_impl<kHistory, true, kHistory, false, kAudit>(advance, after_forces, after_every_thread);
-      case 13: return compute_forces_impl<kHistory, true, kViscous, true, kAudit>(advance, after_forces, after_every_thread);
-      case 12: return compute_forces_impl<kHistory, true, kViscous, false, kAudit>(advance, after_forces, after_every_thread);
-      case 11: case 3: return compute_forces_impl<kHistory, false, kHistory, true, kAudit>(advance, after_forces, after_every_thread);
-      case 10: case 2: return compute_forces_impl<kHistory, false, kHistory, false, kAudit>(advance, after_forces, after_every_thread);
-      case 9: case 1: return compute_forces_impl<kHistory, false, kViscous, true, kAudit>(advance, after_forces, after_every_thread);
-      case 8: case 0: return compute_forces_impl<kHistory, false, kViscous, false, kAudit>(advance, after_forces, after_every_thread);
-      case 7: return compute_forces_impl<kViscous, true, kHistory, true, kAudit>(advance, after_forces, after_every_thread);
-      case 6: return compute_forces_impl<kViscous, true, kHistory, false, kAudit>(advance, after_forces, after_every_thread);
-      case 5: return compute_forces_impl<kViscous, true, kViscous, true, kAudit>(advance, after_forces, after_every_thread);
-      default: return compute_forces_impl<kViscous, true, kViscous, false, kAudit>(advance, after_forces, after_every_thread);  // 4
+      case 15: return compute_forces_impl<kHistory, true, kHistory, true, kAudit>(advance, after_forces, after_every_thread, next);
+      case 14: return compute_forces_impl<kHistory, true, kHistory, false, kAudit>(advance, after_forces, after_every_thread, next);
+      case 13: return compute_forces_impl<kHistory, true, kViscous, true, kAudit>(advance, after_forces, after_every_thread, next);
+      case 12: return compute_forces_impl<kHistory, true, kViscous, false, kAudit>(advance, after_forces, after_every_thread, next);
+      case 11: case 3: return compute_forces_impl<kHistory, false, kHistory, true, kAudit>(advance, after_forces, after_every_thread, next);
+      case 10: case 2: return compute_forces_impl<kHistory, false, kHistory, false, kAudit>(advance, after_forces, after_every_thread, next);
+      case 9: case 1: return compute_forces_impl<kHistory, false, kViscous, true, kAudit>(advance, after_forces, after_every_thread, next);
+      case 8: case 0: return compute_forces_impl<kHistory, false, kViscous, false, kAudit>(advance, after_forces, after_every_thread, next);
+      case 7: return compute_forces_impl<kViscous, true, kHistory, true, kAudit>(advance, after_forces, after_every_thread, next);
+      case 6: return compute_forces_impl<kViscous, true, kHistory, false, kAudit>(advance, after_forces, after_every_thread, next);
+      case 5: return compute_forces_impl<kViscous, true, kViscous, true, kAudit>(advance, after_forces, after_every_thread, next);
+      default: return compute_forces_impl<kViscous, true, kViscous, false, kAudit>(advance, after_forces, after_every_thread, next);  // 4
     }
   };
   scene_.energy_audit ? with_audit.template operator()<true>() : with_audit.template operator()<false>();
@@ -1422,65 +1475,79 @@ void Simulation::step(std::uint64_t count) {
     m.built_at_step = step_;
     rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
   };
-  for (std::uint64_t s = 0; s < count; ++s) {
+  // The step being taken (0 to count - 1) and what its force evaluation's kicks read: set on
+  // the main thread, or in the force region by thread 0 while the others wait (end_and_begin).
+  std::uint64_t s = 0;
+  bool last = false, cannot_stop = false;
+  auto begin_step = [&] {
     m.gravity_work += dt * gravity.dot(Vec3(moved.momentum_x, moved.momentum_y, moved.momentum_z));
     ++step_;
     if (moved.escaped) report_escape();
-
-    // The list stays valid while every grain is within half the skin of where a common
-    // translation u along x would have taken it: then no pair's separation has changed by more
-    // than the skin, and no grain's distance to a wall (normals along y and z) by more than half
-    // of it. u is taken mid-way between the extreme x displacements, so a flow sliding down the
-    // period as a block (fast, dilute flows move mostly so) rebuilds only for what it shears or
-    // spreads. Each grain's squared distance from its build position moved by u is at most
-    // (dx_max - dx_min)^2 / 4 + dyz2_max.
-    // Displacements are taken to the nearest image: once u passes L/2 some grains wrap to -L/2
-    // and the spread forces a build, so the bound never holds by accident.
+  };
+  // The list stays valid while every grain is within half the skin of where a common
+  // translation u along x would have taken it: then no pair's separation has changed by more
+  // than the skin, and no grain's distance to a wall (normals along y and z) by more than half
+  // of it. u is taken mid-way between the extreme x displacements, so a flow sliding down the
+  // period as a block (fast, dilute flows move mostly so) rebuilds only for what it shears or
+  // spreads. Each grain's squared distance from its build position moved by u is at most
+  // (dx_max - dx_min)^2 / 4 + dyz2_max.
+  // Displacements are taken to the nearest image: once u passes L/2 some grains wrap to -L/2
+  // and the spread forces a build, so the bound never holds by accident.
+  // Reordering falls on fixed steps, never on when the list happens to be rebuilt, so the
+  // trajectory stays a function of the scene alone.
+  auto moved2 = [&] {
     const double spread = n == 0 ? 0.0 : 0.5 * (moved.dx_max - moved.dx_min);
-    // Reordering falls on fixed steps, never on when the list happens to be rebuilt, so the
-    // trajectory stays a function of the scene alone.
-    const double moved2 = spread * spread + moved.dyz2_max;
-    if (scene_.sort_interval > 0 && step_ % scene_.sort_interval == 0) {
+    return spread * spread + moved.dyz2_max;
+  };
+  auto sorts_now = [&] { return scene_.sort_interval > 0 && step_ % scene_.sort_interval == 0; };
+  auto needs_list = [&] {
+    return sorts_now() || moved2() > rebuild_distance2 || m.neighbors.builds() == 0;
+  };
+  auto renew_list = [&] {
+    if (sorts_now()) {
       const PairSprings springs = reorder_grains();
-      build_list(moved2);
+      build_list(moved2());
       carry_springs(springs.offsets, springs.partners, springs.x, springs.y, springs.z);
       m.neighbors.release_previous();
-    } else if (moved2 > rebuild_distance2 || m.neighbors.builds() == 0) {
-      build_list(moved2);
+    } else if (needs_list()) {
+      build_list(moved2());
       carry_contact_history();
       m.neighbors.release_previous();
     }
-    // The forces, then on each thread the closing half kick of its blocks (and the next step's
-    // opening one and drift), unless the evaluation must stop the run. Whether it can is known
-    // before it, most steps: no overlap (a fraction of the pair's reach, at least 2 R_min; a
-    // wall's, of 2 R) has grown by more than dt (|u_i| + |u_j|) / (2 R_min) <= dt u_max / R_min
-    // in the drift since the last evaluation, which had none deeper than deepest_overlap (a
-    // pair that touched no one then had none). Then no thread waits for the others' deepest
-    // overlaps before kicking: each kicks once its own grains' forces are done. (The margins
-    // cover the rounding of the overlaps' fractions; a NaN speed fails the test.)
-    const bool last = s + 1 == count;
+  };
+  // The forces, then on each thread the closing half kick of its blocks (and the next step's
+  // opening one and drift), unless the evaluation must stop the run. Whether it can is known
+  // before it, most steps: no overlap (a fraction of the pair's reach, at least 2 R_min; a
+  // wall's, of 2 R) has grown by more than dt (|u_i| + |u_j|) / (2 R_min) <= dt u_max / R_min
+  // in the drift since the last evaluation, which had none deeper than deepest_overlap (a
+  // pair that touched no one then had none). Then no thread waits for the others' deepest
+  // overlaps before kicking: each kicks once its own grains' forces are done. (The margins
+  // cover the rounding of the overlaps' fractions; a NaN speed fails the test.)
+  auto prepare_forces = [&] {
+    last = s + 1 == count;
     const double overlap_growth = dt * std::sqrt(moved.speed2_max) / min_radius;
-    const bool cannot_stop = threads > 1 && dt <= m.dt_limit_grain && dt <= m.dt_limit_wall &&
-                             (m.deepest_overlap + overlap_growth) * (1 + 1e-9) + 1e-12 <=
-                                 scene_.max_overlap_fraction;
-    auto kick_after_forces = [&](unsigned t) {
-      if (!cannot_stop) {
-        double deepest = 0;
-        std::size_t contacts = 0;
-        for (unsigned u = 0; u < threads; ++u)
-          deepest = std::max(deepest, m.sums[u].deepest), contacts += m.sums[u].contacts;
-        if (must_stop(deepest, contacts)) return;
-      }
-      const std::size_t a = share_begin(t, true), b = std::max(a, share_begin(t + 1, true));
-      if (last) {
-        advance_range.template operator()<1, false>(partial[t], a, b);
-        carry_blocks.template operator()<1, false>(t, a, b, s + 1);
-      } else {
-        advance_range.template operator()<2, true>(partial[t], a, b);
-        carry_blocks.template operator()<2, true>(t, a, b, s + 1);
-      }
-    };
-    compute_forces(/*advance=*/true, kick_after_forces, /*after_every_thread=*/!cannot_stop);
+    cannot_stop = threads > 1 && dt <= m.dt_limit_grain && dt <= m.dt_limit_wall &&
+                  (m.deepest_overlap + overlap_growth) * (1 + 1e-9) + 1e-12 <= scene_.max_overlap_fraction;
+  };
+  auto kick_after_forces = [&](unsigned t) {
+    if (!cannot_stop) {
+      double deepest = 0;
+      std::size_t contacts = 0;
+      for (unsigned u = 0; u < threads; ++u)
+        deepest = std::max(deepest, m.sums[u].deepest), contacts += m.sums[u].contacts;
+      if (must_stop(deepest, contacts)) return;
+    }
+    const std::size_t a = share_begin(t, true), b = std::max(a, share_begin(t + 1, true));
+    if (last) {
+      advance_range.template operator()<1, false>(partial[t], a, b);
+      carry_blocks.template operator()<1, false>(t, a, b, s + 1);
+    } else {
+      advance_range.template operator()<2, true>(partial[t], a, b);
+      carry_blocks.template operator()<2, true>(t, a, b, s + 1);
+    }
+  };
+  // After the evaluation and its kicks: the checks, and the pass's totals.
+  auto end_step = [&] {
     // Never seen; were it to happen, the run ends as failed (run() keeps what it sampled), not
     // with an exception nothing catches.
     if (cannot_stop && must_stop(m.deepest_overlap, m.contacts))
@@ -1491,12 +1558,38 @@ void Simulation::step(std::uint64_t count) {
     if (m.deepest_overlap > scene_.max_overlap_fraction) report_deep_overlap();
     if (m.contacts > 0 && (dt > m.dt_limit_grain || dt > m.dt_limit_wall)) check_stability_limit();
     // Non-finite forces show up in the kick's velocities, in the step that produced them.
+    // (Only an evaluation with barriers can kick nothing, so only the main thread forks here.)
     if (must_stop(m.deepest_overlap, m.contacts))  // dt beyond a limit no open contact has
       moved = last ? pass.template operator()<1, false>() : pass.template operator()<2, true>();
     else
       moved = last ? carried_totals.template operator()<1, false>() : carried_totals.template operator()<2, true>();
     m.loads_are_weights = !last;  // the kicks of a pass that drifts left the weights
     if (!std::isfinite(moved.check)) report_escape();
+  };
+  // On thread 0 in the force region, once every thread has kicked (evaluations without
+  // barriers): ends the step, and begins the next there unless it is the last, needs a new list
+  // (its builds fork their own regions) or barriers. Then the main thread goes on from there.
+  bool begun = false;  // step s begun by end_and_begin
+  auto end_and_begin = [&] {
+    end_step();
+    if (++s == count) return false;
+    begin_step();
+    begun = true;
+    if (needs_list()) return false;
+    prepare_forces();
+    return cannot_stop;
+  };
+  while (s < count) {
+    if (!begun) begin_step();
+    begun = false;
+    renew_list();
+    prepare_forces();
+    const bool with_barriers = !cannot_stop;  // (end_and_begin sets it for the next step)
+    compute_forces(/*advance=*/true, kick_after_forces, /*after_every_thread=*/with_barriers, end_and_begin);
+    if (with_barriers) {  // or one thread: end_and_begin was not called
+      end_step();
+      ++s;
+    }
   }
 }
 

@@ -270,6 +270,14 @@ TEST(Reproducibility, TwoThreadsKickTheSameWithOrWithoutBarriers) {
   for (int k = 0; k < kSteps; ++k) at_once.step(1), deepest = std::max(deepest, at_once.deepest_overlap());
   ASSERT_GT(deepest, 0.0);
   ASSERT_LT(deepest, s.max_overlap_fraction);
+  // All the steps in one call: the threads then run the steps between list builds in one
+  // parallel region, thread 0 ending each step and beginning the next there (Simulation::step).
+  Simulation in_one_call(s);
+  in_one_call.step(kSteps);
+  EXPECT_GT(in_one_call.neighbor_rebuilds(), 2u);
+  EXPECT_TRUE(bitwise_equal(at_once.grain_states(), in_one_call.grain_states()));
+  EXPECT_EQ(std::bit_cast<std::uint64_t>(at_once.energy().residual),
+            std::bit_cast<std::uint64_t>(in_one_call.energy().residual));
   s.max_overlap_fraction = deepest;
   Simulation behind_barriers(s);
   const double behind_barriers_start = waited(behind_barriers);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
 
@@ -106,20 +107,26 @@ TEST(Safety, NonFiniteStartStateIsRefusedNamingTheGrain) {
   EXPECT_THROW(Simulation{s}, std::invalid_argument);
 }
 
-TEST(Safety, NonFiniteForceMidRunFails) {
-  // Two grains that do not repel (k_n = gamma_n = 0) and no overlap limit fly through each
-  // other and meet exactly centre on centre at step 8 (dt = 1/1024, speeds 64 D per time unit,
-  // all exact in binary): the normal r/|r| is 0/0, the force NaN. The run must fail at step 8,
-  // after the samples of the start and of steps 1 to 7 (one per step).
+// Two grains that do not repel (k_n = gamma_n = 0) and no overlap limit fly through each
+// other and meet exactly centre on centre at step 8 (dt = 1/1024, speeds 64 D per time unit,
+// all exact in binary): the normal r/|r| is 0/0, the force NaN.
+Scene grains_meeting_centre_on_centre() {
   Scene s = test::empty_scene();
   s.dt = 1.0 / 1024;
-  s.sample_interval = s.dt;
   s.duration = 1;
   s.max_overlap_fraction = 10;
   s.grain_grain.k_n = 0;
   s.grain_grain.gamma_n_coefficient = 0;
   s.initial_grains = {test::grain(Vec3(9.5, 10, 10), Vec3(64, 0, 0)),
                       test::grain(Vec3(10.5, 10, 10), Vec3(-64, 0, 0))};
+  return s;
+}
+
+TEST(Safety, NonFiniteForceMidRunFails) {
+  // The run must fail at step 8, after the samples of the start and of steps 1 to 7 (one per
+  // step).
+  Scene s = grains_meeting_centre_on_centre();
+  s.sample_interval = s.dt;
   const Failure f = run_to_failure(s);
   EXPECT_EQ(f.outcome.end, RunEnd::kFailed);
   std::cout << f.outcome.message << "\n";
@@ -129,6 +136,42 @@ TEST(Safety, NonFiniteForceMidRunFails) {
   EXPECT_EQ(f.recorder.samples.size(), 8u);
   EXPECT_EQ(f.recorder.finishes, 1);
   EXPECT_EQ(f.recorder.outcome.end, RunEnd::kFailed);
+}
+
+// The same failure at step 8 of a run sampled every 16 steps, on one thread and on two: the
+// two threads run the steps between samples in one parallel region, thread 0 ending each step
+// there (Simulation::step), so the fault is found inside the region. The run must still fail
+// at step 8 with the same message, the start's sample only, and the state of one thread.
+TEST(Safety, NonFiniteForceMidCallFailsOnTwoThreadsAsOnOne) {
+  Failure f[2];
+  std::vector<GrainInit> at_failure[2];
+  for (unsigned threads : {1u, 2u}) {
+    Scene s = grains_meeting_centre_on_centre();
+    s.sample_interval = 16 * s.dt;
+    s.threads = threads;
+    Simulation sim(s);
+    Observer* obs[] = {&f[threads - 1].recorder};
+    f[threads - 1].outcome = sim.run(obs);
+    at_failure[threads - 1] = sim.grain_states();
+  }
+  std::cout << f[1].outcome.message << "\n";
+  for (const Failure& one : f) {
+    EXPECT_EQ(one.outcome.end, RunEnd::kFailed);
+    expect_message_has(one.outcome.message, "step 8,");
+    expect_message_has(one.outcome.message, "non-finite");
+    EXPECT_EQ(one.recorder.samples.size(), 1u);
+    EXPECT_EQ(one.recorder.finishes, 1);
+  }
+  EXPECT_EQ(f[0].outcome.message, f[1].outcome.message);
+  ASSERT_EQ(at_failure[0].size(), 2u);
+  ASSERT_EQ(at_failure[1].size(), 2u);
+  // By bytes: the state holds the NaNs the fault made.
+  auto bytes_equal = [](double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+  for (int i = 0; i < 2; ++i)
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_TRUE(bytes_equal(at_failure[0][i].position[c], at_failure[1][i].position[c])) << "grain " << i;
+      EXPECT_TRUE(bytes_equal(at_failure[0][i].velocity[c], at_failure[1][i].velocity[c])) << "grain " << i;
+    }
 }
 
 TEST(Safety, GrainThroughTheBaseFailsAfterTheSamplesBeforeIt) {

@@ -129,16 +129,21 @@ class Simulation {
  private:
   struct Impl;
   void compute_forces(bool advance);
-  template <typename AfterForces>
-  void compute_forces(bool advance, AfterForces&& after_forces, bool after_every_thread = true);
+  template <typename AfterForces, typename Next>
+  void compute_forces(bool advance, AfterForces&& after_forces, bool after_every_thread, Next&& next);
   // after_forces(t) runs on each thread t inside the same parallel region (step() kicks there):
   // once every force of the evaluation is final (all threads' rows, spills and walls), or, if
   // not after_every_thread, as soon as thread t's own grains' forces are (its rows and walls,
   // and the spills of the threads whose rows reach its grains): then after_forces(t) must read
   // nothing of the evaluation but thread t's grains.
+  // Not after_every_thread and on several threads, next() runs on thread 0 in the region once
+  // every thread's after_forces is done and the evaluation's totals are (contacts, deepest
+  // overlap, energies): true runs another evaluation (with after_forces) in the same region,
+  // with what next() changed, so next() must leave the list and the grains' order as they are.
+  // What it throws is thrown once the region is over. Otherwise it is not called.
   template <TangentialLaw GrainLaw, bool kGrainFriction, TangentialLaw WallLaw, bool kWallFriction,
-            bool kAudit, typename AfterForces>
-  void compute_forces_impl(bool advance, AfterForces&& after_forces, bool after_every_thread);
+            bool kAudit, typename AfterForces, typename Next>
+  void compute_forces_impl(bool advance, AfterForces&& after_forces, bool after_every_thread, Next&& next);
   void carry_contact_history();
   void carry_springs(std::span<const std::uint32_t> old_offsets,
                      std::span<const std::uint32_t> old_partners, std::span<const double> old_x,
