@@ -32,9 +32,13 @@ for bench in "$a_build/bench/dem-bench" "$b_build/bench/dem-bench"; do
 done
 seconds=cpu_seconds
 [[ $threads == 1 ]] || seconds=wall_seconds
+out=$(mktemp)
+trap 'rm -f "$out"' EXIT
+# dem-bench's JSON goes to a file first: an interpreter started beside a two-thread run takes
+# a CPU from one of its threads (docs/performance.md, eighteenth session).
 rate() {
-  taskset -c "$cpu" "$1/bench/dem-bench" "$2" --positions "$state" --steps "$steps" --threads "$threads" --json |
-    /usr/bin/python3 -c 'import json, sys; d = json.load(sys.stdin); print(d["grains"] * d["steps"] / d[sys.argv[1]])' "$seconds"
+  taskset -c "$cpu" "$1/bench/dem-bench" "$2" --positions "$state" --steps "$steps" --threads "$threads" --json > "$out"
+  /usr/bin/python3 -c 'import json, sys; d = json.load(open(sys.argv[2])); print(d["grains"] * d["steps"] / d[sys.argv[1]])' "$seconds" "$out"
 }
 ratios=()
 for r in $(seq "$rounds"); do
