@@ -41,7 +41,7 @@ CC=clang CXX=clang++ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithD
     -DDEM_SIMD=portable -DCMAKE_CXX_FLAGS="-fsanitize=thread" \
     -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=thread" > "$build/configure.log"
 cmake --build "$build" --target engine_physics_tests engine_checkpoint_tests engine_unit_tests
-threaded_physics='Reproducibility.SameCaseTwiceIsBitwiseIdentical:ContactHistory.CarriedAcrossRebuildsOnTwoThreadsAsOnOne:Reproducibility.TwoThreadsKickTheSameWithOrWithoutBarriers:Safety.DeepOverlapMidRunStopsBeforeTheKicksOnTwoThreads:Safety.NonFiniteForceMidCallFailsOnTwoThreadsAsOnOne'
+threaded_physics='Reproducibility.SameCaseTwiceIsBitwiseIdentical:ContactHistory.CarriedAcrossRebuildsOnTwoThreadsAsOnOne:Reproducibility.TwoThreadsKickTheSameWithOrWithoutBarriers:Safety.DeepOverlapMidRunStopsBeforeTheKicksOnTwoThreads:Safety.NonFiniteForceMidCallFailsOnTwoThreadsAsOnOne:Reproducibility.ThreeThreadsStepTheSameInOneCallAsOneStepACall'
 threaded_checkpoint='Checkpoint.TwoThreadsResumeIsBitwiseIdentical'
 "$build/tests/engine/engine_physics_tests" --gtest_filter="$threaded_physics"
 "$build/tests/engine/engine_checkpoint_tests" --gtest_filter="$threaded_checkpoint"

@@ -251,6 +251,26 @@ TEST(Reproducibility, SameCaseTwiceIsBitwiseIdentical) {
 // are added in the same order in both forms (summed the other way round in the barriers' form,
 // checked, the runs differ). Each step a call of its own, so that every evaluation's deepest
 // overlap is seen.
+// Three threads (more than these machines have cores) over the sliding bed of the test below,
+// reordered (and so its list rebuilt) every 150 steps: the steps run in one call, between list
+// builds in one parallel region where thread 0 waits for the two others to kick, must give the
+// bits of one step a call.
+TEST(Reproducibility, ThreeThreadsStepTheSameInOneCallAsOneStepACall) {
+  constexpr int kSteps = 600;
+  Scene s = flowing_bed_scene();
+  s.threads = 3;
+  s.sort_interval = 150;
+  for (GrainInit& g : s.initial_grains) g.velocity.x() += 20;
+  s.gravity *= 50;
+  Simulation one_by_one(s), in_one_call(s);
+  for (int k = 0; k < kSteps; ++k) one_by_one.step(1);
+  in_one_call.step(kSteps);
+  EXPECT_GT(in_one_call.neighbor_rebuilds(), 1u);
+  EXPECT_TRUE(bitwise_equal(one_by_one.grain_states(), in_one_call.grain_states()));
+  EXPECT_EQ(std::bit_cast<std::uint64_t>(one_by_one.energy().residual),
+            std::bit_cast<std::uint64_t>(in_one_call.energy().residual));
+}
+
 TEST(Reproducibility, TwoThreadsKickTheSameWithOrWithoutBarriers) {
   constexpr int kSteps = 1500;
   Scene s = flowing_bed_scene();
