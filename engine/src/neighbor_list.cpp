@@ -117,7 +117,7 @@ void NeighborList::build(const GrainArrays& g) {
   // every few dozen steps).
   layer_begins_.clear();
   for (std::uint64_t c = 0, next_layer_key = 0; c < cells; ++c)
-    if (c == 0 || cell_keys_[c] >= next_layer_key) {
+    if (cell_keys_[c] >= next_layer_key) {
       layer_begins_.push_back(static_cast<std::uint32_t>(c));
       next_layer_key = (cell_keys_[c] / layer_size + 1) * layer_size;
     }

@@ -226,19 +226,21 @@ struct Simulation::Impl {
     std::chrono::steady_clock::time_point end;  // of the thread's kicks, in the last evaluation
   };
   std::vector<PhaseClock> phase_clocks;  // per thread (thread_phase_times())
-  // Per thread: the last force evaluation whose spilling rows it has done (its spill complete),
-  // for the threads that add that spill without a barrier between (compute_forces_impl,
-  // after_every_thread false).
-  struct alignas(64) RowsDone {
+  // The last force evaluation (without barriers, counted from 1) a thread has published
+  // something of, on a cache line of its own; the threads that need it wait for it.
+  struct alignas(64) Published {
     std::atomic<std::uint64_t> evaluation{0};
   };
-  std::unique_ptr<RowsDone[]> rows_done;
+  // Per thread: the last evaluation whose spilling rows it has done (its spill complete), for
+  // the threads that add that spill without a barrier between (compute_forces_impl,
+  // after_every_thread false).
+  std::unique_ptr<Published[]> rows_done;
   // Per thread: the last evaluation it has kicked after, when several run in one parallel
   // region (compute_forces_impl's `next`); and the last whose step thread 0 has ended there
   // (`next` run), which the other threads wait for before the next evaluation or the region's
   // end.
-  std::unique_ptr<RowsDone[]> kicked;
-  RowsDone stepped;
+  std::unique_ptr<Published[]> kicked;
+  Published stepped;
   unsigned rows_done_threads = 0;
   std::uint64_t evaluations = 0;  // those without a barrier, counted from 1
   std::vector<std::uint32_t> rows;
@@ -424,7 +426,7 @@ void Simulation::carry_springs(std::span<const std::uint32_t> old_off,
   const std::size_t n = grains_.size();
   // Rows are independent: on the simulation's threads, each over a run of rows (on a fast
   // dilute flow, which rebuilds every few dozen steps, this was serial work of each build).
-  auto carry_rows = [&](std::size_t first, std::size_t end) {
+  auto carry_rows = [&](unsigned, std::size_t first, std::size_t end) {
     for (std::size_t i = first; i < end; ++i) {
       std::uint32_t a = old_off[i], b = off[i];
       while (a < old_off[i + 1] && b < off[i + 1]) {
@@ -439,8 +441,7 @@ void Simulation::carry_springs(std::span<const std::uint32_t> old_off,
       }
     }
   };
-  over_grain_runs(grain_runs(m.threads, n), n,
-                  [&](unsigned, std::size_t first, std::size_t end) { carry_rows(first, end); });
+  over_grain_runs(grain_runs(m.threads, n), n, carry_rows);
   m.spring_x.swap(sx);
   m.spring_y.swap(sy);
   m.spring_z.swap(sz);
@@ -778,7 +779,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
       }
       flush_row();
       if (run == 0 && spilled != 0) {
-        Impl::RowsDone& done = m.rows_done[t];
+        Impl::Published& done = m.rows_done[t];
         done.evaluation.store(spilled, std::memory_order_release);
         done.evaluation.notify_all();
       }
@@ -918,8 +919,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     // whichever runs).
     std::uint64_t evaluation = after_every_thread ? 0 : ++m.evaluations;
     if (m.rows_done_threads != threads) {
-      m.rows_done.reset(new Impl::RowsDone[threads]);
-      m.kicked.reset(new Impl::RowsDone[threads]);
+      m.rows_done.reset(new Impl::Published[threads]);
+      m.kicked.reset(new Impl::Published[threads]);
       m.rows_done_threads = threads;
     }
     // Without barriers, the region runs evaluations until `next` (thread 0, once every thread
