@@ -228,6 +228,8 @@ int main(int argc, char** argv) {
     // How idle OpenMP threads wait at the barriers of each step: spinning ("active", libgomp's
     // default for a while) wins on dedicated cores and loses badly on a shared, oversubscribed
     // machine, where "passive" (sleep) is several times faster with two threads.
+    // The skin the lists may take (the smallest is the largest when it is fixed), D.
+    const double skin_min = scene.skin_adapts() ? scene.neighbor_skin_min : scene.neighbor_skin;
     const char* policy = std::getenv("OMP_WAIT_POLICY");
     const std::string wait_policy = policy ? policy : "unset (libgomp default)";
     if (json) {
@@ -235,13 +237,15 @@ int main(int argc, char** argv) {
           "{\"particle_steps_per_second\": %.6g, \"steps\": %llu, \"grains\": %zu, "
           "\"threads\": %u, \"wall_seconds\": %.6g, \"cpu_seconds\": %.6g, \"rebuilds\": %llu, "
           "\"contacts_per_grain\": %.6g, \"peak_rss_bytes\": %llu, \"state_bytes_per_grain\": "
-          "%.6g, \"energy_audit\": %s, \"simd\": \"%s\", \"engine_instruction_set\": \"%s\", "
+          "%.6g, \"energy_audit\": %s, \"neighbor_skin_min\": %.6g, \"neighbor_skin_max\": %.6g, "
+          "\"neighbor_skin_at_end\": %.6g, \"simd\": \"%s\", \"engine_instruction_set\": \"%s\", "
           "\"omp_wait_policy\": \"%s\", "
           "\"thread_phase_seconds\": %s, \"command\": \"%s\"}\n",
           throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
           wall, cpu, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
           static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
-          scene.energy_audit ? "true" : "false", DEM_BENCH_SIMD, dem::instruction_set(),
+          scene.energy_audit ? "true" : "false", skin_min, scene.neighbor_skin, sim.neighbor_skin(),
+          DEM_BENCH_SIMD, dem::instruction_set(),
           wait_policy.c_str(), phases_json().c_str(),
           json_escape(command).c_str());
     } else {
@@ -252,6 +256,11 @@ int main(int argc, char** argv) {
       std::printf("grains:              %zu\n", sim.grain_count());
       std::printf("threads:             %u\n", scene.threads);
       std::printf("energy audit:        %s (run.energy_audit)\n", scene.energy_audit ? "on" : "off");
+      if (scene.skin_adapts())
+        std::printf("neighbour skin:      adapts %g-%g D (run.neighbor_skin_min), %g at the end\n",
+                    scene.neighbor_skin_min, scene.neighbor_skin, sim.neighbor_skin());
+      else
+        std::printf("neighbour skin:      fixed %g D (run.neighbor_skin)\n", scene.neighbor_skin);
       std::printf("steps:               %llu (dt = %g)\n", static_cast<unsigned long long>(steps),
                   scene.dt);
       std::printf("wall seconds:        %.4f\n", wall);

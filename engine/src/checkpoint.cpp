@@ -110,7 +110,11 @@ std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& sce
   if (saved.hash == now.hash) return {};
   // Everything but the sort interval matches: the checkpoint is this case's, from an engine
   // whose fingerprint did not have it yet (the file does not record the interval itself).
-  if (saved.hash == scene_hash(scene, /*with_sort_interval=*/false))
+  // Those engines' skin was fixed, so is the scene's with a fixed one too.
+  Scene with_fixed_skin = scene;
+  with_fixed_skin.neighbor_skin_min = 0;
+  if (saved.hash == scene_hash(scene, /*with_sort_interval=*/false) ||
+      saved.hash == scene_hash(with_fixed_skin, /*with_sort_interval=*/false))
     return "run.sort_interval: the checkpoint is of this case but was written before "
            "run.sort_interval existed (its scene fingerprint leaves the sort interval out; "
            "everything else matches); finish the run with the engine that started it";
@@ -121,6 +125,17 @@ std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& sce
                        "the energy audit ") +
            (flipped.energy_audit ? "on" : "off") + ", and this scene has it " +
            (scene.energy_audit ? "on" : "off") + "; resume with the setting it was written with";
+  // A fixed skin where this scene's adapts: engines before the adaptive skin was the default
+  // (2026-12-21) wrote their checkpoints so, for cases that did not set neighbor_skin_min.
+  if (scene.skin_adapts()) {
+    if (saved.hash == scene_hash(with_fixed_skin, /*with_sort_interval=*/true)) {
+      std::ostringstream why;
+      why << "run.neighbor_skin_min: the checkpoint is of this case but was written with a fixed "
+             "neighbour skin (the default before 2026-12-21), and this scene's adapts from "
+          << scene.neighbor_skin_min << " D; resume with run.neighbor_skin_min = 0";
+      return why.str();
+    }
+  }
   std::ostringstream why;
   why.precision(12);  // enough to tell them apart, short enough to read
   const auto field = [&](const char* name, auto a, auto b) {

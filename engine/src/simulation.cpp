@@ -1461,7 +1461,12 @@ void Simulation::step(std::uint64_t count) {
     const std::uint64_t age = step_ - m.built_at_step;
     if (!scene_.skin_adapts() || age == 0) return largest;
     constexpr std::uint64_t kHorizonWithoutSort = 1000;  // steps
-    constexpr double kMargin = 1.5;
+    // Half: two lists between reorderings. A dense bed's build costs about ten of its steps,
+    // and what a smaller skin saves (listed pairs the force loop tests every step) is worth
+    // more than one more build: half against 1.5 measured 1.056 on scene a (the list then at
+    // neighbor_skin_min), 1.04 on its flowing state, 1.00 on the fast dilute flow
+    // (docs/performance.md, twentieth session).
+    constexpr double kMargin = 0.5;
     const std::uint64_t horizon = scene_.sort_interval > 0
                                       ? scene_.sort_interval - step_ % scene_.sort_interval
                                       : kHorizonWithoutSort;

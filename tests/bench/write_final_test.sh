@@ -36,4 +36,18 @@ err=$(cat "$work/err.txt")
 # The measurement was printed all the same.
 /usr/bin/python3 -c 'import json, sys; d = json.load(open(sys.argv[1])); assert d["steps"] == 1' "$work/out.json" ||
   { echo "FAIL: the unwritable path lost the measurement"; exit 1; }
-echo "ok: $grains grains, 300 = 100 + 200 steps bit for bit, read back, unwritable path refused"
+# The skin the run's lists took is reported: the case's default adapts (run.neighbor_skin_min),
+# a fixed one (0) stays at run.neighbor_skin, and on one thread both move the grains alike.
+grep -q '^\[run\]$' "$case" || { echo "FAIL: $case has no [run] table"; exit 1; }
+sed 's/^\[run\]$/&\nneighbor_skin_min = 0/' "$case" > "$work/fixed.toml"
+skins() {  # CASE: min max at_end, from the JSON
+  "$bench" "$1" --steps 300 --json --write-final "$2" |
+    /usr/bin/python3 -c 'import json,sys; d=json.load(sys.stdin); print(d["neighbor_skin_min"], d["neighbor_skin_max"], d["neighbor_skin_at_end"])'
+}
+read -r amin amax aend <<< "$(skins "$case" "$work/adaptive.txt")"
+read -r fmin fmax fend <<< "$(skins "$work/fixed.toml" "$work/fixed.txt")"
+/usr/bin/python3 -c "import sys; a, b, e = map(float, sys.argv[1:]); assert a < b and a <= e <= b, (a, b, e)" "$amin" "$amax" "$aend" ||
+  { echo "FAIL: the default skin does not adapt: $amin $amax $aend"; exit 1; }
+[[ $fmin == "$fmax" && $fend == "$fmax" ]] || { echo "FAIL: a fixed skin reported $fmin $fmax $fend"; exit 1; }
+cmp <(data "$work/adaptive.txt") <(data "$work/fixed.txt") || { echo "FAIL: adaptive and fixed skins differ on one thread"; exit 1; }
+echo "ok: $grains grains, 300 = 100 + 200 steps bit for bit, read back, unwritable path refused, skins $amin-$amax (at the end $aend) and fixed $fmax alike"

@@ -35,9 +35,14 @@ TEST(Scene, DefaultsArePhysicsMdStudyValues) {
   EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nsort_interval = 250\n").sort_interval,
             250u);
   EXPECT_TRUE(s.energy_audit);
-  EXPECT_EQ(s.neighbor_skin_min, 0);
-  EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin_min = 0.05\n").neighbor_skin_min,
-            0.05);
+  EXPECT_EQ(s.neighbor_skin_min, 0.05);  // the skin adapts by default
+  EXPECT_TRUE(s.skin_adapts());
+  EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin_min = 0.1\n").neighbor_skin_min,
+            0.1);
+  EXPECT_FALSE(scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin_min = 0\n").skin_adapts());
+  // A skin below the default smallest one stays fixed, with no complaint about a bound the
+  // case did not set.
+  EXPECT_FALSE(scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin = 0.03\n").skin_adapts());
   EXPECT_FALSE(scene_of(std::string(kMinimalToml) + "[run]\nenergy_audit = false\n").energy_audit);
   EXPECT_TRUE(scene_of(std::string(kMinimalToml) + "[run]\nenergy_audit = true\n").energy_audit);
   EXPECT_EQ(s.initial_packing_fraction, 0.3);

@@ -485,6 +485,7 @@ TEST(Checkpoint, AdaptiveSkinResumesBitwiseIdentical) {
   EXPECT_EQ(resumed->checkpoint().neighbor_skin, expected.neighbor_skin);
 
   Scene fixed = flowing_scene();
+  fixed.neighbor_skin_min = 0;
   Simulation sim(fixed);
   sim.step(100);
   SimulationState old = sim.checkpoint();
@@ -548,6 +549,28 @@ TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
   s.energy_audit = false;
   refused(s, "run.energy_audit: the checkpoint is of this case but was written with the energy "
              "audit on, and this scene has it off");
+  // A checkpoint with a fixed skin (the default of engines before the adaptive one) is told
+  // apart from another case, and resumes with the fixed skin.
+  {
+    Scene fixed = flowing_scene();
+    fixed.neighbor_skin_min = 0;
+    Simulation old(fixed);
+    old.step(10);
+    const SimulationState with_fixed_skin = old.checkpoint();
+    ASSERT_TRUE(flowing_scene().skin_adapts());
+    try {
+      Simulation resumed(flowing_scene(), with_fixed_skin);
+      ADD_FAILURE() << "accepted a checkpoint written with a fixed skin";
+    } catch (const SimulationError& e) {
+      EXPECT_NE(std::string(e.what()).find("run.neighbor_skin_min: the checkpoint is of this case but "
+                                           "was written with a fixed neighbour skin"),
+                std::string::npos)
+          << e.what();
+      EXPECT_NE(std::string(e.what()).find("resume with run.neighbor_skin_min = 0"), std::string::npos)
+          << e.what();
+    }
+    EXPECT_NO_THROW(Simulation(fixed, with_fixed_skin));
+  }
   // Duration and sampling may change: a run can be resumed to go further.
   s = flowing_scene();
   s.duration = 5;

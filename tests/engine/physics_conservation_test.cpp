@@ -333,6 +333,7 @@ TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
   Scene small = flowing_bed_scene(), large = flowing_bed_scene();
   small.neighbor_skin = 0.002;
   large.neighbor_skin = 0.4;
+  small.neighbor_skin_min = large.neighbor_skin_min = 0;  // both fixed
   Simulation a(small), b(large);
   a.step(4000);
   b.step(4000);
@@ -374,6 +375,7 @@ TEST(ContactHistory, CarriedAcrossRebuildsOnTwoThreadsAsOnOne) {
 // pairs with a smaller skin (fewer pairs to test).
 TEST(AdaptiveSkin, OneThreadIsBitwiseTheFixedSkinsRun) {
   Scene fixed = flowing_bed_scene(), adaptive = flowing_bed_scene();
+  fixed.neighbor_skin_min = 0;
   adaptive.neighbor_skin_min = 0.02;
   fixed.sort_interval = adaptive.sort_interval = 500;
   Simulation a(fixed), b(adaptive);
@@ -402,10 +404,12 @@ TEST(AdaptiveSkin, OneThreadIsBitwiseTheFixedSkinsRun) {
 }
 
 // Grains that move fast relative to each other keep the largest skin: each list of the elastic
-// gas (speeds up to sqrt(3) sqrt(gD), 1.7e-4 D per step at dt = 1e-4) is used up, half its
-// skin moved, in fewer than the 1.5 x 1000 steps a list is to last without reordering.
+// gas at twice its speeds (up to 2 sqrt(3) sqrt(gD), 3.5e-4 D per step at dt = 1e-4) is used
+// up, half its skin moved, in fewer than the 0.5 x 1000 steps a list is to last without
+// reordering (about 290 steps for the 0.2 D skin).
 TEST(AdaptiveSkin, FastGrainsKeepTheLargestSkin) {
   Scene s = elastic_gas(1e-4);
+  for (GrainInit& g : s.initial_grains) g.velocity *= 2;
   s.neighbor_skin_min = 0.02;
   s.sort_interval = 0;
   Simulation sim(s);

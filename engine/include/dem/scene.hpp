@@ -50,15 +50,16 @@ struct Scene {
   double sample_interval = 0.1;   // sqrt(D/g)
   std::uint64_t seed = 1;
   double neighbor_skin = 0.2;     // Verlet skin, D (the largest, when it adapts)
-  // The skin adapts between this and neighbor_skin (D) when it is smaller (0: fixed). At each
-  // rebuild the next list gets the skin that its grains, moving as fast as they did over the
-  // last list's life, would use up in 1.5 times the steps to the next reordering
-  // (sort_interval; 1000 steps without one): a bed that barely moves lists fewer pairs, a fast
-  // flow keeps neighbor_skin. The list holds every pair in contact whatever its skin, in the
-  // same order, so with one thread the trajectory is the same bit for bit; with several the
-  // force rows' split between threads follows the list's pairs, and sums change at rounding
-  // level (reproducible for a given thread count and skins).
-  double neighbor_skin_min = 0;
+  // The skin adapts between this and neighbor_skin (D) when it is smaller (0, or at least
+  // neighbor_skin: fixed). At each rebuild the next list gets the skin that its grains, moving
+  // as fast as they did over the last list's life, would use up in half the steps to the next
+  // reordering (sort_interval; 1000 steps without one): a bed that barely moves lists fewer
+  // pairs, a fast flow keeps neighbor_skin. The list holds every pair in contact whatever its
+  // skin, in the same order, so with one thread the trajectory is the same bit for bit; with
+  // several the force rows' split between threads follows the list's pairs, and sums change at
+  // rounding level (reproducible for a given thread count and skins). On by default: a dense
+  // bed runs 1.05x faster, a fast flow the same (docs/performance.md, twentieth session).
+  double neighbor_skin_min = 0.05;
   bool skin_adapts() const { return neighbor_skin_min > 0 && neighbor_skin_min < neighbor_skin; }
   // Steps between reorderings of the grains in memory by cell (0: never; then the start
   // state's order is kept). Grains mix as they flow, and in no spatial order the force loop

@@ -245,8 +245,10 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   check("run.neighbor_skin", "neighbor_skin", s.neighbor_skin, Bound{0, false}, Bound{1, true},
         "D");
   s.sort_interval = run.has_sort_interval() ? run.sort_interval() : 1000;
-  s.neighbor_skin_min = value_or(run.has_neighbor_skin_min(), run.neighbor_skin_min(), 0.0);
-  if (s.neighbor_skin_min != 0)
+  // The default (0.05, Scene's) adapts only below a larger neighbor_skin: a case that sets a
+  // smaller one keeps it fixed, and is not told about a bound it did not set.
+  s.neighbor_skin_min = value_or(run.has_neighbor_skin_min(), run.neighbor_skin_min(), Scene{}.neighbor_skin_min);
+  if (run.has_neighbor_skin_min() && s.neighbor_skin_min != 0)
     check("run.neighbor_skin_min", "neighbor_skin_min", s.neighbor_skin_min, Bound{0, false},
           Bound{s.neighbor_skin, true},
           "D; 0 for a fixed skin, else at most run.neighbor_skin = " + format_number(s.neighbor_skin));

@@ -75,7 +75,7 @@ inline constexpr double kInitialOverlapTolerance = 0.05;
 //
 // Required: scene.inclination_deg, and scene.holdup or initial.grains. Defaults: length 20,
 // width 34, polydispersity 0, dt 1e-4, duration 600, seed 1, sample_interval 0.1, threads 1,
-// neighbor_skin 0.2, neighbor_skin_min 0 (fixed skin), sort_interval 1000 (steps), energy_audit true, packing_fraction 0.3 (at most 0.35), tangential_law "history", and the study's
+// neighbor_skin 0.2, neighbor_skin_min 0.05 (the skin adapts; 0: fixed), sort_interval 1000 (steps), energy_audit true, packing_fraction 0.3 (at most 0.35), tangential_law "history", and the study's
 // materials (physics.md's table).
 //
 // Materials: a material is in the explicit form when it sets any of gamma_n, k_t, gamma_t, and
