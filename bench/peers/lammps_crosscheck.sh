@@ -98,7 +98,7 @@ run_lammps() {  # angle member
   local ang=$1 k=$2
   (cd "$work" && timed lammps "$ang" "$k" "$lmp" -in "$here/templates/in.chute.lmp" -log "lammps_${ang}_$k.log" -screen none \
       -var data "bed_$k.data" -var width "$width" -var theta "$ang" -var steps "$steps" -var dt "$dt" \
-      -var every "$every" -var out "lammps_${ang}_$k.txt" "${lvars[@]}") \
+      -var every "$every" -var out "lammps_${ang}_$k.txt" -var skin "$skin" "${lvars[@]}") \
     || { echo "LAMMPS run theta=$ang state $k failed:" >&2; tail "$work/lammps_${ang}_$k.log" >&2; return 70; }
 }
 

@@ -3,13 +3,13 @@
 # the same start state (bench/make_beds.sh), the same contact numbers (the study's table in
 # LAMMPS' explicit form, bench/peers/materials.py), the same dt and number of steps, this
 # machine. LAMMPS runs templates/in.chute.lmp, LIGGGHTS templates/in.chute.liggghts (pair and
-# one wall fix per plane, nve/sphere, neighbor 0.2 bin, check every step), each on 1 and 2 MPI
+# one wall fix per plane, nve/sphere, neighbor 0.2 bin unless --peer-skin, check every step), each on 1 and 2 MPI
 # ranks; dem-bench on 1 and 2 threads. One repeat runs every configuration once, in turn, so
 # the ratios of one repeat share the machine's load; the tables give medians over repeats.
 #
 #   bench/peers/speed_peers.sh BUILD_DIR OUT_DIR [--scene a|b|c] [--steps N] [--repeat R]
 #                              [--codes "dem dem-noaudit lammps liggghts"] [--threads "1 2"]
-#                              [--cpus LIST [--each-cpu]] [--check [N] [--check-mu MU]]
+#                              [--cpus LIST [--each-cpu]] [--peer-skin S] [--check [N] [--check-mu MU]]
 #
 #   BUILD_DIR  a build folder holding bench/dem-bench (and client/demctl for scene c's state)
 #   OUT_DIR    work files, runs.txt and the table (speed_<scene>.txt)
@@ -29,6 +29,10 @@
 #              slower of the two one-thread runs of each repeat (a static partition runs two
 #              threads at the slower vCPU's pace, and so do a peer's two ranks) and against
 #              their mean (what the two CPUs give one thread each)
+#   --peer-skin S  the peers' Verlet skin, D (default 0.2, their chute examples' and this
+#              engine's largest; its skin adapts between run.neighbor_skin_min, 0.05, and 0.2 by
+#              default, docs/model.md): a peer's fixed skin is best near 0.05 on scene a's 20,000
+#              steps (LAMMPS 1.05x its 0.2; docs/performance.md, twentieth session)
 #   --check N  instead of timing: LAMMPS and LIGGGHTS on 1 rank for N steps (default 500)
 #              from the scene's start state, <v_x> and kinetic energies side by side
 #   --check-mu MU  the check with friction MU for every contact (e.g. 1000: no contact slides,
@@ -47,7 +51,7 @@ helper="$here/speed_peers.py"
 [[ $# -ge 2 ]] || { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed -n 's/^# \{0,1\}//p'; exit 64; }
 build=$(cd "$1" && pwd); mkdir -p "$2"; out=$(cd "$2" && pwd); shift 2
 scene=a; steps=20000; repeat=3; codes="dem lammps liggghts"; threads="1 2"; check=0; check_mu=""
-cpus="" each_cpu=0
+cpus="" each_cpu=0 peer_skin=0.2
 while [[ $# -gt 0 ]]; do
   case $1 in
     --scene) scene=$2; shift 2 ;;
@@ -57,6 +61,7 @@ while [[ $# -gt 0 ]]; do
     --threads) threads=$2; shift 2 ;;
     --cpus) cpus=$2; shift 2 ;;
     --each-cpu) each_cpu=1; shift ;;
+    --peer-skin) peer_skin=$2; shift 2 ;;
     --check)
       if [[ $# -gt 1 && $2 != --* ]]; then check=$2; shift 2; else check=500; shift; fi ;;
     --check-mu) check_mu=$2; shift 2 ;;
@@ -70,6 +75,8 @@ case $scene in
      state=w34_h4_theta50_flow.txt ;;
   *) echo "--scene: a, b or c" >&2; exit 64 ;;
 esac
+[[ $peer_skin =~ ^[0-9]*\.?[0-9]+$ && ! $peer_skin =~ ^[0.]+$ ]] ||
+  { echo "--peer-skin: the peers' skin in D, a positive number (e.g. 0.05), not '$peer_skin'" >&2; exit 64; }
 if [[ $each_cpu -eq 1 && ! $cpus =~ ^[0-9]+,[0-9]+$ ]]; then
   echo "--each-cpu needs --cpus with two CPUs, e.g. --cpus 0,1" >&2; exit 64
 fi
@@ -128,7 +135,8 @@ peer() {
      mpirun --allow-run-as-root --oversubscribe --bind-to none -x RANK_CPU -x OMP_NUM_THREADS \
        -np "$np" "$work/rank_time.sh" "$exe" -in "$tmpl" -log "$tag.log" -screen none \
        -var data "$out/start_$scene.data" -var width "$width" -var theta "$theta" \
-       -var steps "$n" -var dt "$dt" -var every "$every" -var out "$tag.out" "${lvars[@]}") \
+       -var steps "$n" -var dt "$dt" -var every "$every" -var out "$tag.out" -var skin "$peer_skin" \
+       "${lvars[@]}") \
     > "$work/$tag.stdout" 2>&1 || { tail -5 "$work/$tag.log" >&2; exit 1; }
   cat "$work/$tag".cpu.* | awk '{s += $1 + $2} END {printf "%.3f\n", s}' > "$work/$tag.cpu"
   "$py" "$helper" peer-log "$work/$tag.log" > "$work/$tag.loop"
@@ -203,5 +211,5 @@ for r in $(seq 1 "$repeat"); do
 done
 
 each_note=""; [[ $each_cpu -eq 0 ]] || each_note=", one-thread runs on each"
-title="scene $scene: $(basename "$case_file" .toml), $grains grains, start state $(basename "$state"), $steps steps at dt = $dt, $repeat repeat(s)${cpus:+, pinned to CPUs $cpus}$each_note, load average $(cut -d' ' -f1-3 /proc/loadavg)"
+title="scene $scene: $(basename "$case_file" .toml), $grains grains, start state $(basename "$state"), $steps steps at dt = $dt, $repeat repeat(s), peers' skin $peer_skin${cpus:+, pinned to CPUs $cpus}$each_note, load average $(cut -d' ' -f1-3 /proc/loadavg)"
 "$py" "$helper" table "$runs" "$title" | tee "$out/speed_$scene.txt"

@@ -21,14 +21,16 @@ ln -s "$(cd "$(dirname "$bench")" && pwd)/$(basename "$bench")" "$tmp/build/benc
 set +e
 timeout 120 bash "$script" "$tmp/build" "$tmp/out0" --steps 10 --repeat 1 --codes "dem gromacs" > "$tmp/refused1" 2>&1; rc1=$?
 timeout 120 bash "$script" "$tmp/build" "$tmp/out0" --steps 10 --repeat 1 --codes dem --threads 1 --cpus 0 --each-cpu > "$tmp/refused2" 2>&1; rc2=$?
+timeout 120 bash "$script" "$tmp/build" "$tmp/out0" --steps 10 --repeat 1 --codes dem --peer-skin 0 > "$tmp/refused3" 2>&1; rc3=$?
 set -e
+[[ $rc3 -eq 64 ]] && grep -q -- "--peer-skin" "$tmp/refused3" || fail "a zero peer skin: exit $rc3, $(cat "$tmp/refused3")"
 [[ $rc1 -eq 64 ]] && grep -q -- "--codes" "$tmp/refused1" || fail "unknown code: exit $rc1, $(cat "$tmp/refused1")"
 [[ $rc2 -eq 64 ]] && grep -q -- "--each-cpu needs --cpus" "$tmp/refused2" || fail "--each-cpu with one CPU: exit $rc2"
 
 codes="dem dem-noaudit"
 command -v lmp > /dev/null && codes="$codes lammps"
 bash "$script" "$tmp/build" "$tmp/out" --scene a --steps 200 --repeat 1 --codes "$codes" \
-  --threads "1 2" --cpus 0,1 --each-cpu > "$tmp/log" 2>&1 || fail "speed_peers.sh exited $?"
+  --threads "1 2" --cpus 0,1 --each-cpu --peer-skin 0.1 > "$tmp/log" 2>&1 || fail "speed_peers.sh exited $?"
 table=$tmp/out/speed_a.txt
 [[ -s $table ]] || fail "no table $table"
 number='[0-9]+(\.[0-9]+)?(e[+-]?[0-9]+)?'
@@ -51,4 +53,8 @@ if [[ $codes == *lammps* ]]; then
   need "lammps 2 / lammps 1 rank on the slower CPU +median"
 fi
 grep -q "200 steps" "$table" || fail "the table does not give the steps"
+grep -q "peers' skin 0.1" "$table" || fail "the table does not give the peers' skin"
+if [[ $codes == *lammps* ]]; then
+  grep -q "^neighbor *0.1 bin" "$tmp/out/work_a/lammps_1_1.log" || fail "LAMMPS did not run with the skin given"
+fi
 echo "speed_peers.sh: table complete ($codes)"
