@@ -420,6 +420,33 @@ TEST(AdaptiveSkin, FastGrainsKeepTheLargestSkin) {
   EXPECT_GT(sim.neighbor_rebuilds(), 3u);
 }
 
+// The rule the skin adapts by (docs/model.md): each list gets the skin its grains, moving as
+// fast as they did over the last list's life, use half of in half the steps to the next
+// reordering, i.e. skin = (displacement per step) x (steps to the next reordering). One grain
+// drifting up at u (no gravity, no contacts) moves u dt a step: the list built at the
+// reordering of step 1000 gets u dt x 1000, and the one built when the grain has moved half of
+// that (500 steps on) u dt x 500.
+TEST(AdaptiveSkin, ListsLastHalfTheStepsToTheNextReordering) {
+  Scene s = test::empty_scene(20, 20);
+  s.dt = 1e-4;
+  s.sort_interval = 1000;
+  s.neighbor_skin = 0.2;
+  s.neighbor_skin_min = 0.01;
+  const double u = 0.5;  // sqrt(gD): 5e-5 D a step
+  for (int k = 0; k < 4; ++k)
+    s.initial_grains.push_back(test::grain(Vec3(2 + 5 * k, 10, 10), k == 0 ? Vec3(0, 0, u) : Vec3::Zero()));
+  Simulation sim(s);
+  const double per_step = u * s.dt;
+  EXPECT_EQ(sim.neighbor_skin(), s.neighbor_skin);  // the first list: no motion seen yet
+  sim.step(1001);  // the reordering at step 1000 rebuilt the list
+  EXPECT_NEAR(sim.neighbor_skin(), per_step * 1000, 1e-9) << "rebuilds " << sim.neighbor_rebuilds();
+  const std::uint64_t after_sort = sim.neighbor_rebuilds();
+  sim.step(600);  // half of 0.05 moved by step 1500: a rebuild, 500 steps before the next sort
+  EXPECT_EQ(sim.neighbor_rebuilds(), after_sort + 1);
+  EXPECT_NEAR(sim.neighbor_skin(), per_step * 500, 0.01 * per_step * 500);
+  EXPECT_GE(sim.neighbor_skin(), s.neighbor_skin_min);
+}
+
 TEST(NeighbourList, BlockTranslationAlongThePeriodNeedsNoRebuild) {
   // Grains moving together along x keep every separation and every distance to the walls
   // (normals y and z): the list built at the start stays exact however far they go. A test on
