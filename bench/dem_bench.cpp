@@ -225,11 +225,11 @@ int main(int argc, char** argv) {
         grains > 0 ? 2.0 * static_cast<double>(sim.contact_count()) / grains : 0;
     const std::uint64_t rss = peak_rss_bytes();
     const std::size_t state_bytes = sim.state_bytes();
+    // The skin the lists may take (the smallest is the largest when it is fixed), D.
+    const double skin_min = scene.skin_adapts() ? scene.neighbor_skin_min : scene.neighbor_skin;
     // How idle OpenMP threads wait at the barriers of each step: spinning ("active", libgomp's
     // default for a while) wins on dedicated cores and loses badly on a shared, oversubscribed
     // machine, where "passive" (sleep) is several times faster with two threads.
-    // The skin the lists may take (the smallest is the largest when it is fixed), D.
-    const double skin_min = scene.skin_adapts() ? scene.neighbor_skin_min : scene.neighbor_skin;
     const char* policy = std::getenv("OMP_WAIT_POLICY");
     const std::string wait_policy = policy ? policy : "unset (libgomp default)";
     if (json) {

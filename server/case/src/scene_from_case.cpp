@@ -247,7 +247,8 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
   s.sort_interval = run.has_sort_interval() ? run.sort_interval() : 1000;
   // The default (0.05, Scene's) adapts only below a larger neighbor_skin: a case that sets a
   // smaller one keeps it fixed, and is not told about a bound it did not set.
-  s.neighbor_skin_min = value_or(run.has_neighbor_skin_min(), run.neighbor_skin_min(), Scene{}.neighbor_skin_min);
+  s.neighbor_skin_min =
+      value_or(run.has_neighbor_skin_min(), run.neighbor_skin_min(), Scene{}.neighbor_skin_min);
   if (run.has_neighbor_skin_min() && s.neighbor_skin_min != 0)
     check("run.neighbor_skin_min", "neighbor_skin_min", s.neighbor_skin_min, Bound{0, false},
           Bound{s.neighbor_skin, true},
