@@ -184,7 +184,10 @@ void NeighborList::build(const GrainArrays& g) {
       for (std::size_t c = from; c < to; ++c) g_[cell_keys_[c] % layer_size] = kNoCell;
     };
     // One cell's candidates: its own grains first, then its neighbour cells' (their centres,
-    // radii and indices, as columns), padded with eight that pass no test (NaN centres).
+    // radii and indices, as columns), padded with eight that pass no test: a NaN x is enough
+    // (the squared distance is then NaN), the other columns' stale values are never kept. (All
+    // five padded cost a dilute flow's build, most of whose cells hold one grain, 40 stores a
+    // cell.)
     std::vector<double> cx, cy, cz, cr;
     std::vector<std::uint32_t> ci, hits;
     auto test_cell = [&](std::size_t c, const std::uint32_t* near, int count) {
@@ -202,7 +205,7 @@ void NeighborList::build(const GrainArrays& g) {
       append(c);
       const std::size_t own = m;
       for (int k = 0; k < count; ++k) append(near[k]);
-      for (std::size_t q = m; q < m + 8; ++q) cx[q] = cy[q] = cz[q] = std::numeric_limits<double>::quiet_NaN(), cr[q] = 0, ci[q] = 0;
+      for (std::size_t q = m; q < m + 8; ++q) cx[q] = std::numeric_limits<double>::quiet_NaN();
       // Each own grain against the candidates after it: the same arithmetic as one pair at a
       // time (so the same pairs), eight candidates a vector, the hits kept without a branch.
       for (std::size_t a = 0; a < own; ++a) {
