@@ -127,14 +127,12 @@ std::string fingerprint_mismatch(const SceneFingerprint& saved, const Scene& sce
            (scene.energy_audit ? "on" : "off") + "; resume with the setting it was written with";
   // A fixed skin where this scene's adapts: engines before the adaptive skin was the default
   // (2026-12-21) wrote their checkpoints so, for cases that did not set neighbor_skin_min.
-  if (scene.skin_adapts()) {
-    if (saved.hash == scene_hash(with_fixed_skin, /*with_sort_interval=*/true)) {
-      std::ostringstream why;
-      why << "run.neighbor_skin_min: the checkpoint is of this case but was written with a fixed "
-             "neighbour skin (the default before 2026-12-21), and this scene's adapts from "
-          << scene.neighbor_skin_min << " D; resume with run.neighbor_skin_min = 0";
-      return why.str();
-    }
+  if (scene.skin_adapts() && saved.hash == scene_hash(with_fixed_skin, /*with_sort_interval=*/true)) {
+    std::ostringstream why;
+    why << "run.neighbor_skin_min: the checkpoint is of this case but was written with a fixed "
+           "neighbour skin (the default before 2026-12-21), and this scene's adapts from "
+        << scene.neighbor_skin_min << " D; resume with run.neighbor_skin_min = 0";
+    return why.str();
   }
   std::ostringstream why;
   why.precision(12);  // enough to tell them apart, short enough to read

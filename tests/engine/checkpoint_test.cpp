@@ -521,15 +521,16 @@ TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
   Simulation sim(flowing_scene());
   sim.step(10);
   const SimulationState state = sim.checkpoint();
-  const auto refused = [&](Scene other, const std::string& part) {
+  const auto refused_from = [](const SimulationState& from, Scene other, const std::string& part) {
     try {
-      Simulation resumed(std::move(other), state);
+      Simulation resumed(std::move(other), from);
       ADD_FAILURE() << "accepted a checkpoint of another case (" << part << ")";
     } catch (const SimulationError& e) {
       std::cout << e.what() << "\n";
       EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
     }
   };
+  const auto refused = [&](Scene other, const std::string& part) { refused_from(state, std::move(other), part); };
   Scene s = flowing_scene();
   s.dt = 2e-4;
   refused(s, "dt 0.0001 in the checkpoint, 0.0002 in this scene");
@@ -558,17 +559,10 @@ TEST(Checkpoint, ACheckpointOfAnotherCaseIsRefused) {
     old.step(10);
     const SimulationState with_fixed_skin = old.checkpoint();
     ASSERT_TRUE(flowing_scene().skin_adapts());
-    try {
-      Simulation resumed(flowing_scene(), with_fixed_skin);
-      ADD_FAILURE() << "accepted a checkpoint written with a fixed skin";
-    } catch (const SimulationError& e) {
-      EXPECT_NE(std::string(e.what()).find("run.neighbor_skin_min: the checkpoint is of this case but "
-                                           "was written with a fixed neighbour skin"),
-                std::string::npos)
-          << e.what();
-      EXPECT_NE(std::string(e.what()).find("resume with run.neighbor_skin_min = 0"), std::string::npos)
-          << e.what();
-    }
+    refused_from(with_fixed_skin, flowing_scene(),
+                 "run.neighbor_skin_min: the checkpoint is of this case but was written with a fixed "
+                 "neighbour skin");
+    refused_from(with_fixed_skin, flowing_scene(), "resume with run.neighbor_skin_min = 0");
     EXPECT_NO_THROW(Simulation(fixed, with_fixed_skin));
   }
   // Duration and sampling may change: a run can be resumed to go further.

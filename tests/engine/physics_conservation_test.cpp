@@ -238,6 +238,16 @@ TEST(Reproducibility, SameCaseTwiceIsBitwiseIdentical) {
   }
 }
 
+// The flowing bed sliding over the base at 20 D per time unit on top of its flow, under 50 g,
+// on `threads` threads (the two tests below).
+Scene sliding_bed_scene(unsigned threads) {
+  Scene s = flowing_bed_scene();
+  s.threads = threads;
+  for (GrainInit& g : s.initial_grains) g.velocity.x() += 20;
+  s.gravity *= 50;
+  return s;
+}
+
 // Two threads kick each one as soon as its own grains' forces are done in the steps where no
 // overlap can pass the limit (Scene::max_overlap_fraction; the bound is the last evaluation's
 // deepest overlap plus its largest growth in one drift), and behind barriers, once every
@@ -251,32 +261,9 @@ TEST(Reproducibility, SameCaseTwiceIsBitwiseIdentical) {
 // are added in the same order in both forms (summed the other way round in the barriers' form,
 // checked, the runs differ). Each step a call of its own, so that every evaluation's deepest
 // overlap is seen.
-// Three threads (more than these machines have cores) over the sliding bed of the test below,
-// reordered (and so its list rebuilt) every 150 steps: the steps run in one call, between list
-// builds in one parallel region where thread 0 waits for the two others to kick, must give the
-// bits of one step a call.
-TEST(Reproducibility, ThreeThreadsStepTheSameInOneCallAsOneStepACall) {
-  constexpr int kSteps = 600;
-  Scene s = flowing_bed_scene();
-  s.threads = 3;
-  s.sort_interval = 150;
-  for (GrainInit& g : s.initial_grains) g.velocity.x() += 20;
-  s.gravity *= 50;
-  Simulation one_by_one(s), in_one_call(s);
-  for (int k = 0; k < kSteps; ++k) one_by_one.step(1);
-  in_one_call.step(kSteps);
-  EXPECT_GT(in_one_call.neighbor_rebuilds(), 1u);
-  EXPECT_TRUE(bitwise_equal(one_by_one.grain_states(), in_one_call.grain_states()));
-  EXPECT_EQ(std::bit_cast<std::uint64_t>(one_by_one.energy().residual),
-            std::bit_cast<std::uint64_t>(in_one_call.energy().residual));
-}
-
 TEST(Reproducibility, TwoThreadsKickTheSameWithOrWithoutBarriers) {
   constexpr int kSteps = 1500;
-  Scene s = flowing_bed_scene();
-  s.threads = 2;
-  for (GrainInit& g : s.initial_grains) g.velocity.x() += 20;
-  s.gravity *= 50;
+  Scene s = sliding_bed_scene(2);
   // Which form ran: only the barriers' form waits between the walls and the kicks (the start
   // state's evaluation, in the constructor, always takes it).
   auto waited = [](const Simulation& sim) {
@@ -308,6 +295,23 @@ TEST(Reproducibility, TwoThreadsKickTheSameWithOrWithoutBarriers) {
   EXPECT_EQ(std::bit_cast<std::uint64_t>(a.dissipated_sliding), std::bit_cast<std::uint64_t>(b.dissipated_sliding));
   EXPECT_EQ(waited(at_once), at_once_start);
   EXPECT_GT(waited(behind_barriers), behind_barriers_start);
+}
+
+// Three threads (more than these machines have cores) over the sliding bed of the test above,
+// reordered (and so its list rebuilt) every 150 steps: the steps run in one call, between list
+// builds in one parallel region where thread 0 waits for the two others to kick, must give the
+// bits of one step a call.
+TEST(Reproducibility, ThreeThreadsStepTheSameInOneCallAsOneStepACall) {
+  constexpr int kSteps = 600;
+  Scene s = sliding_bed_scene(3);
+  s.sort_interval = 150;
+  Simulation one_by_one(s), in_one_call(s);
+  for (int k = 0; k < kSteps; ++k) one_by_one.step(1);
+  in_one_call.step(kSteps);
+  EXPECT_GT(in_one_call.neighbor_rebuilds(), 1u);
+  EXPECT_TRUE(bitwise_equal(one_by_one.grain_states(), in_one_call.grain_states()));
+  EXPECT_EQ(std::bit_cast<std::uint64_t>(one_by_one.energy().residual),
+            std::bit_cast<std::uint64_t>(in_one_call.energy().residual));
 }
 
 TEST(Reproducibility, RandomStartIsReproducibleFromTheSeed) {
