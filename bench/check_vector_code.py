@@ -9,15 +9,17 @@ a build's dem-bench, or of the engine library of a dispatching build's x86-64-v4
 registers. On an AVX-512 build (any zmm in the engine's force loop), it requires:
 
   - every kick/drift pass that drifts (Simulation::step's per-range kernel, operator()<rotation,
-    uniform, audit, kicks, true, speed>): at least --kick-min zmm instructions (1,100-1,660 at the end of the eighth session,
+    uniform, audit, kicks, true, speed, weights known>; the last since the twenty-first
+    session): at least --kick-min zmm instructions (1,100-1,660 at the end of the eighth session,
     694-1,662 with the energy audit off; 5-27 when the loop had fallen back to scalar, 89-91
     with it forced scalar, `omp simd safelen(1)`: the loads' transposition's intrinsics; since
     the twelfth session the pass is written for eight lanes (Lanes8) and no longer unrolled
     over its block: 140-231 of 540-790 instructions, 160-303 with the loads' transposition
     into the lanes' registers; a fallback to narrower registers would leave the
     transposition's 24-48);
-  - every force evaluation's pair loop (the largest lambda of each compute_forces_impl): at
-    least --force-min (117-183: the contact law's lanes);
+  - every force evaluation's pair loop (the largest lambda of each compute_forces_impl, in
+    each of its two copies, marking the grains it adds to or not, since the twenty-first
+    session): at least --force-min (117-183: the contact law's lanes);
   - the contact test's AVX-512 form (find_contacts_avx512): present, at least --test-min.
 
 Portable and AVX2 builds have no zmm: the check then says so and exits 77 (ctest: skipped).
@@ -61,20 +63,22 @@ def main():
     a = p.parse_args()
     zmm, size = zmm_counts(a.binary)
 
-    # The kernel (six template arguments, the fifth kDrift), not the lambdas that dispatch to it.
+    # The kernel (seven template arguments, the fifth kDrift), not the lambdas that dispatch to it.
     kick = re.compile(r"Simulation::step\(unsigned long\)::\{lambda\(dem::Simulation::step\(unsigned "
                       r"long\)::Partial&, unsigned long, unsigned long\)#\d+\}::operator\(\)"
-                      r"<(true|false), (true|false), (true|false), [12], true, (true|false)>\(")
+                      r"<(true|false), (true|false), (true|false), [12], true, (true|false), (true|false)>\(")
     kicks = [n for n in size if kick.search(n)]
-    # The pair loop: per compute_forces_impl instantiation, its largest lambda.
-    force_lambda = re.compile(r"^(dem::Simulation::compute_forces_impl<.*?>\(bool, .*?\))::"
+    # The pair loop: per compute_forces_impl instantiation and copy (marking or not), its
+    # largest lambda.
+    force_lambda = re.compile(r"^(?:auto )?(dem::Simulation::compute_forces_impl<.*?>\(bool, .*?\))::"
                               r"\{lambda\(unsigned int(, unsigned long)?\)#\d+\}::operator\(\)"
-                              r"\(unsigned int(, unsigned long)?\) const$")
+                              r"(<(?:true|false)>)?\(unsigned int(, unsigned long)?\) const$")
     largest = {}
     for n in size:
         m = force_lambda.match(n)
-        if m and (m.group(1) not in largest or size[n] > size[largest[m.group(1)]]):
-            largest[m.group(1)] = n
+        key = m and (m.group(1), m.group(3))
+        if m and (key not in largest or size[n] > size[largest[key]]):
+            largest[key] = n
     forces = sorted(largest.values())
     tests = [n for n in size if "find_contacts_avx512" in n]
 

@@ -158,6 +158,20 @@ struct Simulation::Impl {
   // evaluation's own pass over them. Cleared by whatever else writes or moves the loads (an evaluation, a reordering of the
   // grains, a checkpoint's restore).
   bool loads_are_weights = false;
+  // Per group of eight grains (the kick's vector of grains; threads' ranges are whole groups),
+  // when the evaluation marks them (mark_touched): 0 when it added nothing to the group's
+  // loads, which then hold exactly the weights it started from. The kicks after it take an
+  // unmarked group's weights without loading them, and leave its loads as they are. Most of a
+  // dilute flow's grains touch nothing: its kicks read and rewrote 192 bytes a grain for
+  // weights they knew. 16-bit flags, not bytes: a byte store may alias anything, and the force
+  // loop would reload what it holds in registers after each one.
+  std::vector<std::uint16_t> group_touched;
+  // Whether the last evaluation marked the groups, and whether the next will: only when its
+  // contacts are few (fewer than a quarter of the grains'; a dense bed touches every group).
+  // The evaluations and kicks that mark or read the marks are copies of their own, so a dense
+  // bed runs none of their code (docs/performance.md, twenty-first session). From the contacts
+  // alone: the same choice on every run, and either way the same bits.
+  bool mark_touched = false, mark_touched_next = false;
   double spring_energy = 0;  // (1/2) k_t |xi|^2 over all contacts, at the last evaluation
   // All the tangential losses, measured; dissipated.tangential_damping sums the contacts'
   // estimates of the damping part, and sliding is the rest.
@@ -335,6 +349,7 @@ Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
   impl_ = std::make_unique<Impl>(scene_);
   impl_->wall_springs.assign(n * kWallCount, Vec3::Zero());
   impl_->loads.assign(n * impl_->stride, 0.0);
+  impl_->group_touched.assign((n + 7) / 8, 1);
   // Equal grains: one mass and one radius (the kernels then read neither per pair).
   impl_->monodisperse =
       std::all_of(g.mass.begin(), g.mass.end(), [&](double m) { return m == g.mass.front(); }) &&
@@ -537,6 +552,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   const unsigned threads = m.threads;
   bool loads_are_weights = m.loads_are_weights;  // per evaluation (the region may run several)
   m.loads_are_weights = false;  // the sums below overwrite them (step() says when kicks left weights)
+  m.mark_touched = m.mark_touched_next;  // (the kicks before it read the last evaluation's)
   const double* const radius = g.radius.data();
   double* const loads = m.loads.data();
   constexpr bool kGrainHistory = kGrainFriction && GrainLaw == TangentialLaw::kHistory;
@@ -567,6 +583,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   // kFrictionless: the zeros it adds beyond leave every sum as it was (all start at +0).
   // kEqualRadii: r_i == r_j, so j's torque is i's, and j's vectors are i's with the forces'
   // signs flipped (x * -1 is -x and x * 1 is x, bit for bit: the sums of the general form).
+  // The groups' marks of an evaluation that marks them (Impl::group_touched), else null.
+  auto marks = [&m] { return m.mark_touched ? m.group_touched.data() : nullptr; };
   auto add_contact = [loads, add_into]<bool kFriction, bool kEqualRadii, std::size_t N>(
                          const ContactBatch<N>& b, std::size_t q, std::uint32_t i, double r_i,
                          LoadVectors* row_i, std::uint32_t j, double r_j, bool j_is_grain,
@@ -632,13 +650,18 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   // range (Impl::spill_rows): then, unless `spilled` is 0, it is published as that evaluation's
   // (Impl::rows_done): the next threads may add it and kick their grains, which none of this
   // thread's remaining rows reads.
-  auto body = [&](unsigned t, std::uint64_t spilled) {
+  // kMark: whether the evaluation marks the groups it adds to (Impl::mark_touched), in a copy
+  // of its own: with a test per block, a dense bed, which never marks, lost about 1 %.
+  auto body = [&]<bool kMark>(unsigned t, std::uint64_t spilled) {
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
     // Each grain's loads start from its weight (and zeros), in one pass, unless the kicks
     // already left them so.
     if (!loads_are_weights)
       for (std::uint32_t i = first; i < end; ++i)
         start_loads<kAudit>(loads + std::size_t{i} * kStride, g.mass[i], gravity);
+    // Every load holds its weight now, whether the kicks left them so or the loop above did.
+    [[maybe_unused]] std::uint16_t* const touched = m.group_touched.data();
+    if constexpr (kMark) std::fill(touched + first / 8, touched + (end + 7) / 8, std::uint16_t{0});
     Impl::Spill& spill = m.spills[t];
     spill.clear(kStride);
     Impl::Sums sums;
@@ -776,6 +799,14 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           add_contacts.template operator()<true>();
         else
           add_contacts.template operator()<false>();
+        // The groups of the block's contacts marked apart from the additions (a test there cost
+        // a dense bed 4 %); a partner beyond the thread's grains is its owner's to mark (gather).
+        if constexpr (kMark)
+          for (std::uint32_t q = 0; q < count; ++q) {
+            const std::uint32_t k = pair[q], i = pair_row[k], j = partner[k];
+            touched[i >> 3] = 1;
+            if (j < end) touched[j >> 3] = 1;
+          }
       }
       flush_row();
       if (run == 0 && spilled != 0) {
@@ -786,6 +817,12 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     }
     m.sums[t] = sums;
   };
+  auto rows = [&](unsigned t, std::uint64_t spilled) {
+    if (m.mark_touched)
+      body.template operator()<true>(t, spilled);
+    else
+      body.template operator()<false>(t, spilled);
+  };
 
   // Walls: only the grains the neighbour list found near a wall are tested, wall by wall in the
   // order base, y = 0, y = W (each grain's forces are summed in that order whatever the threads).
@@ -793,6 +830,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     Impl::Sums& sums = m.sums[t];
     Impl::Batch& b = *m.batches[t];
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
+    std::uint16_t* const touched = marks();
     auto one_wall = [&](Wall w, double nx, double ny, double nz, std::span<const std::uint32_t> near) {
       const auto* lo = std::lower_bound(near.data(), near.data() + near.size(), first);
       const auto* hi = std::lower_bound(lo, near.data() + near.size(), end);
@@ -817,6 +855,9 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           add_contact.template operator()<kWallFriction, false>(b, q, i, radius[i], nullptr, 0, 0.0,
                                                                 false, end, m.spills[t]);
         }
+        // The grains' groups marked apart from the additions (a test there cost a dense bed 4 %).
+        if (touched)
+          for (std::uint32_t q = 0; q < count; ++q) touched[grain[q] >> 3] = 1;
       };
       std::uint32_t count = 0;
       for (const auto* p = lo; p != hi; ++p) {
@@ -853,6 +894,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   // spill is waited for until its thread's rows are done: the seconds waited are returned.
   auto gather = [&](unsigned t, std::uint64_t evaluation) {
     const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
+    std::uint16_t* const touched = marks();
     double waited = 0;
     for (unsigned u = 0; u < t; ++u) {
       const Impl::Spill& s = m.spills[u];
@@ -868,6 +910,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
         }
       }
       s.for_touched(lo - s.begin, hi - s.begin, [&](std::uint32_t k) {
+        if (touched) touched[(s.begin + k) >> 3] = 1;
         double* const to = loads + (std::size_t{s.begin} + k) * kStride;
         const double* const from = s.values.data() + std::size_t{k} * kStride;
         for (int c = 0; c < kStride; ++c) to[c] += from[c];
@@ -908,6 +951,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     m.add_tangential_loss(m.spring_energy - springs);
     m.spring_energy = springs;
     m.contacts = contacts;
+    m.mark_touched_next = 4 * contacts < g.size();
     m.deepest_overlap = deepest;
     m.deepest_i = deepest_i;
     m.deepest_j = deepest_j;
@@ -938,7 +982,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
       ThreadPhaseTimes& times = clock.times;
       do {
         const Clock::time_point start = Clock::now();
-        body(t, evaluation);  // 0 with the barriers: nothing published
+        rows(t, evaluation);  // 0 with the barriers: nothing published
         const Clock::time_point rows_done = Clock::now();
         times.rows += seconds(start, rows_done);
         if (after_every_thread) {
@@ -986,6 +1030,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
             evaluation = ++m.evaluations;
             loads_are_weights = m.loads_are_weights;
             m.loads_are_weights = false;
+            m.mark_touched = m.mark_touched_next;
           }
           m.stepped.evaluation.store(ended, std::memory_order_release);
           m.stepped.evaluation.notify_all();
@@ -1006,7 +1051,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
       std::rethrow_exception(failure);
     }
   } else {  // not timed: one thread does not wait, and perf shows its phases
-    body(0, 0);
+    rows(0, 0);
     walls(0);
     after_forces(0u);
     total_sums();
@@ -1158,7 +1203,8 @@ void Simulation::step(std::uint64_t count) {
   // kKicks half kicks (1 or 2) then, if kDrift, a drift. kUniform: all grains alike (the mass
   // is a function of the diameter), so their mass and inertia are scalars, not arrays to read.
   const bool uniform = m.monodisperse && n > 0;
-  auto advance = [&]<bool kRotation, bool kUniform, bool kAudit, int kKicks, bool kDrift, bool kSpeed>(
+  auto advance = [&]<bool kRotation, bool kUniform, bool kAudit, int kKicks, bool kDrift, bool kSpeed,
+                     bool kWeightsKnown>(
                      Partial& p, std::size_t first, std::size_t end) {
     using L = LoadLayout<kAudit>;
     constexpr int kStride = L::kStride;
@@ -1177,6 +1223,9 @@ void Simulation::step(std::uint64_t count) {
     const double mass0 = kUniform ? mass[0] : 0.0, inv_mass0 = kUniform ? inv_mass[0] : 0.0,
                  inv_inertia0 = kUniform ? inv_inertia[0] : 0.0;
     double* const loads = m.loads.data();
+    // The groups the last evaluation added to, when it marked them (Impl::group_touched): a
+    // copy of the kick of its own, since the test in the dense beds' kick cost them 2 %.
+    [[maybe_unused]] const std::uint16_t* const touched = m.group_touched.data();
     const double* const x_built = m.neighbors.x_at_build().data();
     const double* const y_built = m.neighbors.y_at_build().data();
     const double* const z_built = m.neighbors.z_at_build().data();
@@ -1216,9 +1265,22 @@ void Simulation::step(std::uint64_t count) {
       auto grains = [&]<typename T>(std::size_t q) {
         const std::size_t i = b0 + q;
         [[maybe_unused]] Lanes8 columns[kStride];
+        // Eight grains no contact touched (Impl::group_touched): their loads are the weights,
+        // the same values as start_loads writes, bit for bit, and are left as they are.
+        [[maybe_unused]] bool weights_only = false;
 #if DEM_TRANSPOSE_IN_REGISTERS
-        if constexpr (kIsLanes<T>)
-          transpose_eight<kStride>(loads + i * kStride, [&](int c, __m512d v) { columns[c] = v; });
+        if constexpr (kIsLanes<T>) {
+          weights_only = kWeightsKnown && touched[i >> 3] == 0;
+          if (weights_only) {
+            const Lanes8 mi = kUniform ? splat<Lanes8>(mass0) : load_as<Lanes8>(mass + i);
+            for (int c = 0; c < kStride; ++c) columns[c] = Lanes8{};
+            columns[L::kFx] = mi * splat<Lanes8>(gravity.x());
+            columns[L::kFy] = mi * splat<Lanes8>(gravity.y());
+            columns[L::kFz] = mi * splat<Lanes8>(gravity.z());
+          } else {
+            transpose_eight<kStride>(loads + i * kStride, [&](int c, __m512d v) { columns[c] = v; });
+          }
+        }
 #endif
         auto load = [&](int c) -> T {
           if constexpr (!kInRegisters)
@@ -1297,7 +1359,13 @@ void Simulation::step(std::uint64_t count) {
               if (!(speed2 <= speed2_maxs[l])) speed2_maxs[l] = speed2;
           }
         }
-        if constexpr (kDrift && kInRegisters) to_weights(i, kIsLanes<T> ? 8 : 1);
+        if constexpr (kDrift && kInRegisters) {
+          if constexpr (kIsLanes<T>) {
+            if (!weights_only) to_weights(i, 8);
+          } else {
+            to_weights(i, 1);  // a block's last grains, fewer than eight
+          }
+        }
       };
       std::size_t q = 0;
 #pragma GCC unroll 1
@@ -1325,13 +1393,24 @@ void Simulation::step(std::uint64_t count) {
   const bool audit = scene_.energy_audit;
   // A pass that drifts measures the grains' largest speed when there are several threads.
   const bool track_speed = threads > 1;
+  // Whether the last evaluation marked the groups it added to (Impl::mark_touched).
+  auto weights_known = [&](auto&& kick) {
+    if (m.mark_touched)
+      kick.template operator()<true>();
+    else
+      kick.template operator()<false>();
+  };
   auto advance_range = [&]<int kKicks, bool kDrift>(Partial& p, std::size_t a, std::size_t b) {
     auto run = [&]<bool kRotation, bool kUniform>() {
       auto with_speed = [&]<bool kAudit>() {
         if (kDrift && track_speed)
-          advance.template operator()<kRotation, kUniform, kAudit, kKicks, kDrift, kDrift>(p, a, b);
+          weights_known([&]<bool kKnown>() {
+            advance.template operator()<kRotation, kUniform, kAudit, kKicks, kDrift, kDrift, kKnown>(p, a, b);
+          });
         else
-          advance.template operator()<kRotation, kUniform, kAudit, kKicks, kDrift, false>(p, a, b);
+          weights_known([&]<bool kKnown>() {
+            advance.template operator()<kRotation, kUniform, kAudit, kKicks, kDrift, false, kKnown>(p, a, b);
+          });
       };
       audit ? with_speed.template operator()<true>() : with_speed.template operator()<false>();
     };
@@ -1956,6 +2035,7 @@ void Simulation::restore(const SimulationState& s) {
   for (std::size_t c = 0; c < slots.size(); ++c)
     for (std::size_t i = 0; i < n; ++i) m.loads[i * m.stride + c] = (*slots[c])[i];
   m.loads_are_weights = false;  // the forces the saved run kicks with next
+  m.mark_touched = m.mark_touched_next = false;  // the groups' marks are not saved
 
   // The list of the run that saved the state, rebuilt from the positions it was built from.
   GrainArrays at_build = g;
