@@ -104,8 +104,9 @@ void NeighborList::build(const GrainArrays& g) {
   cell_start_[occupied] = static_cast<std::uint32_t>(n);
 
   // Each pair of cells once: a cell meets the cells of larger key, which are in its own layer
-  // (z) or the next one. The two layers are looked up in dense (x, y) grids of cell numbers,
-  // O(1) per neighbour and memory of one layer whatever the height grains fly to.
+  // (z) or the next one. The two layers are looked up in dense (x, y) grids of where their
+  // grains begin, O(1) per row of neighbours and memory of one layer whatever the height
+  // grains fly to.
   // Threads take contiguous runs of cells (balanced by their work, below), each with its own
   // grids and pairs; the rows below sort each row's partners, so the list is the same whatever
   // the number of threads.
@@ -148,14 +149,22 @@ void NeighborList::build(const GrainArrays& g) {
       first[t] = c;
     }
   }
-  // The grains' centres and radii in cell order: a cell's grains are a run of these, so the
-  // scan reads its candidates contiguously rather than through order_ (grains are stored in
-  // another cell order, Simulation's, so order_ jumps about memory).
-  sorted_.resize(n);
+  // The grains' centres and radii in cell order, as columns: a row of cells is a run of these,
+  // so the scan loads its candidates eight at a time where they lie, rather than through
+  // order_ (grains are stored in another cell order, Simulation's, so order_ jumps about
+  // memory). Eight more at the end (and in order_), which the scan's last loads read and its
+  // masks drop.
+  // One allocation for the four columns.
+  sorted_.assign(4 * (n + 8), 0.0);
+  double* const sorted_x = sorted_.data();
+  double* const sorted_y = sorted_x + (n + 8);
+  double* const sorted_z = sorted_y + (n + 8);
+  double* const sorted_r = sorted_z + (n + 8);
+  order_.resize(n + 8, 0);
   over_grains([&](unsigned, std::size_t from, std::size_t to) {
     for (std::size_t p = from; p < to; ++p) {
       const std::uint32_t i = order_[p];
-      sorted_[p] = {g.x[i], g.y[i], g.z[i], g.radius[i]};
+      sorted_x[p] = g.x[i], sorted_y[p] = g.y[i], sorted_z[p] = g.z[i], sorted_r[p] = g.radius[i];
     }
   });
   thread_pairs_.resize(parts);
@@ -171,58 +180,36 @@ void NeighborList::build(const GrainArrays& g) {
     std::vector<std::uint32_t>* const grid = &thread_grids_[2 * t];
     pairs.clear();
     pairs.reserve(expected / parts + 64);
-    grid[0].assign(layer_size, kNoCell);
-    grid[1].assign(layer_size, kNoCell);
+    grid[0].resize(layer_size + 1);
+    grid[1].resize(layer_size + 1);
     // Counted per layer and per cell, never per pair.
-    NeighborBuildWork work{0, 2 * layer_size};
-    // A layer's cells are entered in a grid (cell number at its (x, y) place) for the layer's
-    // visit, then cleared: the grids are never swept whole.
-    auto enter = [&](std::vector<std::uint32_t>& g_, std::size_t from, std::size_t to) {
-      for (std::size_t c = from; c < to; ++c) g_[cell_keys_[c] % layer_size] = static_cast<std::uint32_t>(c);
+    NeighborBuildWork work{0, 0};
+    // A layer's grid, for its visit: at each column (x, y) of the layer, the first grain (in
+    // cell order) of the layer's cells at that column or after it, and the layer's end at
+    // layer_size. The cells of a row's consecutive columns are consecutive keys, so their
+    // grains are one run: [grid[column], grid[last column + 1]), empty where no grain is.
+    auto fill = [&](std::vector<std::uint32_t>& g_, std::size_t from, std::size_t to, std::uint64_t base) {
+      std::uint32_t* const out = g_.data();
+      std::size_t column = 0;
+      for (std::size_t c = from; c < to; ++c)
+        for (const std::size_t at = cell_keys_[c] - base; column <= at;) out[column++] = cell_start_[c];
+      for (const std::uint32_t end = cell_start_[to]; column <= layer_size;) out[column++] = end;
     };
-    auto clear = [&](std::vector<std::uint32_t>& g_, std::size_t from, std::size_t to) {
-      for (std::size_t c = from; c < to; ++c) g_[cell_keys_[c] % layer_size] = kNoCell;
+    // The columns of the cells a cell meets in a row, as intervals [lo, hi] (two where the
+    // row wraps around the period; all columns with fewer than three, none visited twice).
+    struct Columns {
+      std::uint32_t lo[2], hi[2];
+      int count;
     };
-    // One cell's candidates: its own grains first, then its neighbour cells' (their centres,
-    // radii and indices, as columns), padded with eight that pass no test: a NaN x is enough
-    // (the squared distance is then NaN), the other columns' stale values are never kept. (All
-    // five padded cost a dilute flow's build, most of whose cells hold one grain, 40 stores a
-    // cell.)
-    std::vector<double> cx, cy, cz, cr;
-    std::vector<std::uint32_t> ci, hits;
-    auto test_cell = [&](std::size_t c, const std::uint32_t* near, int count) {
-      std::size_t m = 0;
-      auto append = [&](std::size_t d) {
-        for (std::uint32_t p = cell_start_[d]; p < cell_start_[d + 1]; ++p, ++m)
-          cx[m] = sorted_[p].x, cy[m] = sorted_[p].y, cz[m] = sorted_[p].z, cr[m] = sorted_[p].radius,
-          ci[m] = order_[p];
-      };
-      std::size_t total = cell_start_[c + 1] - cell_start_[c];
-      for (int k = 0; k < count; ++k) total += cell_start_[near[k] + 1] - cell_start_[near[k]];
-      if (cx.size() < total + 8)
-        for (auto* v : {&cx, &cy, &cz, &cr}) v->resize(2 * total + 8);
-      if (ci.size() < total + 8) ci.resize(2 * total + 8), hits.resize(2 * total + 8);
-      append(c);
-      const std::size_t own = m;
-      for (int k = 0; k < count; ++k) append(near[k]);
-      for (std::size_t q = m; q < m + 8; ++q) cx[q] = std::numeric_limits<double>::quiet_NaN();
-      // Each own grain against the candidates after it: the same arithmetic as one pair at a
-      // time (so the same pairs), eight candidates a vector, the hits kept without a branch.
-      for (std::size_t a = 0; a < own; ++a) {
-        const std::uint32_t i = ci[a];
-        const Lanes8 xi = splat<Lanes8>(cx[a]), yi = splat<Lanes8>(cy[a]), zi = splat<Lanes8>(cz[a]),
-                     ri = splat<Lanes8>(cr[a] + skin_);
-        std::size_t found = 0;
-        for (std::size_t q = a + 1; q < m; q += 8) {
-          const Lanes8 dx = nearest_image(xi - load_as<Lanes8>(&cx[q]), length_);
-          const Lanes8 dy = yi - load_as<Lanes8>(&cy[q]), dz = zi - load_as<Lanes8>(&cz[q]);
-          const Lanes8 reach = ri + load_as<Lanes8>(&cr[q]);
-          const Mask8 hit = dx * dx + dy * dy + dz * dz < reach * reach;
-          found += keep_lanes(hit, &ci[q], &hits[found]);
-        }
-        for (std::size_t h = 0; h < found; ++h) pairs.emplace_back(std::min(i, hits[h]), std::max(i, hits[h]));
-      }
+    const auto nx32 = static_cast<std::uint32_t>(nx);
+    auto columns_of = [nx32](std::uint32_t ix) {
+      if (nx32 < 3) return Columns{{0, 0}, {nx32 - 1, 0}, 1};
+      if (ix == 0) return Columns{{0, nx32 - 1}, {1, nx32 - 1}, 2};
+      if (ix == nx32 - 1) return Columns{{nx32 - 2, 0}, {nx32 - 1, 0}, 2};
+      return Columns{{ix - 1, 0}, {ix + 1, 0}, 1};
     };
+    const Mask8 lane = {0, 1, 2, 3, 4, 5, 6, 7};
+    std::vector<std::uint32_t> hits;
     if (first[t] >= first[t + 1]) return thread_pairs_[t].swap(pairs), void(thread_work[t] = work);
     // The layers that hold the part's cells: each entered whole, its cells of the part scanned.
     const std::size_t l_first = static_cast<std::size_t>(
@@ -232,46 +219,70 @@ void NeighborList::build(const GrainArrays& g) {
       const std::int64_t iz = layer_of(layer_begin);
       const std::size_t next_end =
           l + 1 < layers && layer_of(layer_end) == iz + 1 ? layer_begins_[l + 2] : layer_end;
-      enter(grid[0], layer_begin, layer_end);
-      enter(grid[1], layer_end, next_end);
+      const std::uint64_t base = static_cast<std::uint64_t>(iz) * layer_size;
+      fill(grid[0], layer_begin, layer_end, base);
+      fill(grid[1], layer_end, next_end, base + layer_size);  // empty without a next layer
       ++work.layers;
-      work.cells += 2 * (next_end - layer_begin);  // entered, then cleared
+      work.cells += 2 * (layer_size + 1);
+      const std::uint32_t* const here = grid[0].data();
+      const std::uint32_t* const above = grid[1].data();
       const std::size_t from = std::max(layer_begin, first[t]), to = std::min(layer_end, first[t + 1]);
       for (std::size_t c = from; c < to; ++c) {
-        const std::uint64_t key = cell_keys_[c];
         // 32-bit divisions (a layer has fewer than 2^32 cells): several times cheaper.
-        const auto column = static_cast<std::uint32_t>(key % layer_size);
-        const std::int64_t ix = column % static_cast<std::uint32_t>(nx);
-        const std::int64_t iy = column / static_cast<std::uint32_t>(nx);
-        // Distinct neighbour columns in x and rows in y (with fewer than three cells across, a
-        // cell must not be visited twice).
-        std::int64_t cx3[3], cy3[3];
-        int ncx = 0, ncy = 0;
-        for (int d = -1; d <= 1; ++d) {
-          const std::int64_t jx = ix + d < 0 ? nx - 1 : ix + d >= nx ? ix + d - nx : ix + d;
-          if (std::find(cx3, cx3 + ncx, jx) == cx3 + ncx) cx3[ncx++] = jx;
-          const std::int64_t jy = iy + d;
-          if (jy >= 0 && jy < ny) cy3[ncy++] = jy;
+        const auto column = static_cast<std::uint32_t>(cell_keys_[c] - base);
+        const std::uint32_t ix = column % nx32, iy = column / nx32;
+        const Columns near = columns_of(ix);
+        // Each pair of cells once: the cell meets the cells of larger key, in its own layer
+        // (its own row's next columns and the next row) and in the next layer (three rows).
+        // The runs of their grains, the empty ones dropped without a branch (in a dilute flow
+        // most are empty); the cell's own grains and its row's next column are one run.
+        std::uint32_t run_begin[9], run_end[9];  // 1 + 2 + 3 x 2 at most
+        int runs = 0;
+        auto add_row = [&](const std::uint32_t* g_, std::uint32_t row) {
+          for (int k = 0; k < near.count; ++k) {
+            const std::uint32_t b = g_[row * nx32 + near.lo[k]], e = g_[row * nx32 + near.hi[k] + 1];
+            run_begin[runs] = b, run_end[runs] = e;
+            runs += b != e;
+          }
+          work.cells += static_cast<std::uint64_t>(2 * near.count);
+        };
+        const std::uint32_t own_begin = cell_start_[c], own_end = cell_start_[c + 1];
+        // With three columns or more, column 0 meets the last one, past the period's seam.
+        const std::uint32_t run_own_end = ix + 1 < nx32 ? here[column + 2] : own_end;
+        if (nx32 >= 3 && ix == 0) {
+          const std::uint32_t b = here[column + nx32 - 1], e = here[column + nx32];
+          run_begin[runs] = b, run_end[runs] = e;
+          runs += b != e;
         }
-        work.cells += static_cast<std::uint64_t>(2 * ncy * ncx);
-        // The occupied neighbour cells first, without a branch per cell (in a dilute flow most
-        // are empty, and the branch was unpredictable), then their tests, in the same order.
-        std::uint32_t near[18];
-        int count = 0;
-        for (int layer = 0; layer < 2; ++layer) {
-          const std::uint32_t* const lg = grid[layer].data();
-          for (int a = 0; a < ncy; ++a)
-            for (int b = 0; b < ncx; ++b) {
-              const std::uint32_t d = lg[static_cast<std::size_t>(cy3[a] * nx + cx3[b])];
-              near[count] = d;
-              // each pair of cells once (the cell itself is its first candidates)
-              count += d != kNoCell && (layer == 1 || d > c);
+        if (iy + 1 < static_cast<std::uint32_t>(ny)) add_row(here, iy + 1);
+        for (std::uint32_t row = iy == 0 ? 0 : iy - 1; row <= iy + 1 && row < static_cast<std::uint32_t>(ny); ++row)
+          add_row(above, row);
+        std::size_t total = run_own_end - own_begin;
+        for (int r = 0; r < runs; ++r) total += run_end[r] - run_begin[r];
+        if (hits.size() < total + 8) hits.resize(2 * total + 8);
+        // Each own grain against the candidates after it: the same arithmetic as one pair at a
+        // time (so the same pairs), eight candidates a vector, the hits kept without a branch,
+        // the lanes past a run's end masked.
+        for (std::uint32_t a = own_begin; a < own_end; ++a) {
+          const std::uint32_t i = order_[a];
+          const Lanes8 xi = splat<Lanes8>(sorted_x[a]), yi = splat<Lanes8>(sorted_y[a]),
+                       zi = splat<Lanes8>(sorted_z[a]), ri = splat<Lanes8>(sorted_r[a] + skin_);
+          std::size_t found = 0;
+          auto test_run = [&](std::uint32_t b, std::uint32_t e) {
+            for (std::uint32_t q = b; q < e; q += 8) {
+              const Lanes8 dx = nearest_image(xi - load_as<Lanes8>(&sorted_x[q]), length_);
+              const Lanes8 dy = yi - load_as<Lanes8>(&sorted_y[q]), dz = zi - load_as<Lanes8>(&sorted_z[q]);
+              const Lanes8 reach = ri + load_as<Lanes8>(&sorted_r[q]);
+              const Mask8 hit = (dx * dx + dy * dy + dz * dz < reach * reach) &
+                                (lane < static_cast<std::int64_t>(e - q));
+              found += keep_lanes(hit, &order_[q], &hits[found]);
             }
+          };
+          test_run(a + 1, run_own_end);
+          for (int r = 0; r < runs; ++r) test_run(run_begin[r], run_end[r]);
+          for (std::size_t h = 0; h < found; ++h) pairs.emplace_back(std::min(i, hits[h]), std::max(i, hits[h]));
         }
-        test_cell(c, near, count);
       }
-      clear(grid[0], layer_begin, layer_end);
-      clear(grid[1], layer_end, next_end);
     }
     thread_pairs_[t].swap(pairs);
     thread_work[t] = work;
@@ -312,7 +323,7 @@ void NeighborList::build(const GrainArrays& g) {
   // The scratch of a build is half the list's memory again: give it back (a rebuild every few
   // dozen steps reallocates it at a cost the build itself dwarfs).
   for (auto* v : {&order_, &row_count_, &cell_start_, &layer_begins_}) std::vector<std::uint32_t>().swap(*v);
-  std::vector<Centre>().swap(sorted_);
+  std::vector<double>().swap(sorted_);
   for (auto& v : thread_grids_) std::vector<std::uint32_t>().swap(v);
   for (auto* v : {&keys_, &cell_keys_}) std::vector<std::uint64_t>().swap(*v);
   for (auto& v : thread_pairs_) std::vector<std::pair<std::uint32_t, std::uint32_t>>().swap(v);

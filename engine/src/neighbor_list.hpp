@@ -111,13 +111,10 @@ class NeighborList {
   std::vector<std::uint32_t> order_, cell_start_, row_count_;
   std::vector<std::uint64_t> cell_keys_;
   std::vector<std::uint32_t> layer_begins_;  // first cell of each z layer, and the end
-  struct Centre {
-    double x, y, z, radius;  // D
-  };
-  std::vector<Centre> sorted_;  // the grains' centres in cell order (order_)
-  // Per thread of a build: the pairs it found, and the cell numbers of one z layer and of the
-  // next, by column (x, y), kNoCell where empty (two grids per thread).
-  static constexpr std::uint32_t kNoCell = UINT32_MAX;
+  // The grains' centres and radii in cell order (order_), D: four columns of N + 8.
+  std::vector<double> sorted_;
+  // Per thread of a build: the pairs it found, and for one z layer and the next, by column
+  // (x, y), the first grain of the layer's cells at that column or after (two grids per thread).
   std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> thread_pairs_;
   std::vector<std::vector<std::uint32_t>> thread_grids_;
   std::vector<std::uint32_t> near_wall_[3];
