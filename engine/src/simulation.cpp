@@ -1282,90 +1282,101 @@ void Simulation::step(std::uint64_t count) {
           }
         }
 #endif
-        auto load = [&](int c) -> T {
-          if constexpr (!kInRegisters)
-            return load_as<T>(&block_loads[c][q]);
-          else if constexpr (kIsLanes<T>)
-            return columns[c];
-          else
-            return loads[i * kStride + c];
-        };
-        const T im = kUniform ? splat<T>(inv_mass0) : load_as<T>(inv_mass + i);
-        const T ax = h * load(L::kFx) * im, ay = h * load(L::kFy) * im, az = h * load(L::kFz) * im;
-        T ux = load_as<T>(vx + i), uy = load_as<T>(vy + i), uz = load_as<T>(vz + i);
-        T sx{}, sy{}, sz{}, bx{}, by{}, bz{};
-        T spins{};  // their sum after the first half kick, for checks
-        if constexpr (kRotation) {
-          sx = load_as<T>(wx + i), sy = load_as<T>(wy + i), sz = load_as<T>(wz + i);
-          const T ii = kUniform ? splat<T>(inv_inertia0) : load_as<T>(inv_inertia + i);
-          bx = h * load(L::kTx) * ii, by = h * load(L::kTy) * ii, bz = h * load(L::kTz) * ii;
-        }
-        auto half_kick = [&]<int kick>() {
-          const T nx = ux + ax, ny = uy + ay, nz = uz + az;
-          const T sumx = ux + nx, sumy = uy + ny, sumz = uz + nz;
-          if constexpr (kAudit)
-            wn[kick].add(load(L::kDnx) * sumx + load(L::kDny) * sumy + load(L::kDnz) * sumz, q);
-          if constexpr (kRotation) {
-            const T mx_ = sx + bx, my_ = sy + by, mz_ = sz + bz;
-            // Torques come from the tangential forces only (normal forces pass through the
-            // centres).
-            if constexpr (kAudit)
-              wt[kick].add(load(L::kFtx) * sumx + load(L::kFty) * sumy + load(L::kFtz) * sumz +
-                               load(L::kTx) * (sx + mx_) + load(L::kTy) * (sy + my_) +
-                               load(L::kTz) * (sz + mz_),
-                           q);
-            sx = mx_, sy = my_, sz = mz_;
-            if constexpr (kick == 0) spins = sx + sy + sz;
-          }
-          ux = nx, uy = ny, uz = nz;
-          if constexpr (kick == 0) {
-            const T check_of_grain = spins + (ux + uy + uz);
-            if constexpr (kIsLanes<T>)
-              checks += check_of_grain;
+        // kOnlyWeights: the eight grains' weights alone move them (weights_only): no torque
+        // changes their spins, which are neither loaded nor stored, and no loss is done on
+        // them (the works' terms, zero, are left out of the sums). Their spins were checked
+        // finite by the kick that last changed them.
+        auto kick_grains = [&]<bool kOnlyWeights>() {
+          constexpr bool kSpins = kRotation && !kOnlyWeights, kLosses = kAudit && !kOnlyWeights;
+          auto load = [&](int c) -> T {
+            if constexpr (!kInRegisters)
+              return load_as<T>(&block_loads[c][q]);
+            else if constexpr (kIsLanes<T>)
+              return columns[c];
             else
-              checks[q & 7] += check_of_grain;
+              return loads[i * kStride + c];
+          };
+          const T im = kUniform ? splat<T>(inv_mass0) : load_as<T>(inv_mass + i);
+          const T ax = h * load(L::kFx) * im, ay = h * load(L::kFy) * im, az = h * load(L::kFz) * im;
+          T ux = load_as<T>(vx + i), uy = load_as<T>(vy + i), uz = load_as<T>(vz + i);
+          T sx{}, sy{}, sz{}, bx{}, by{}, bz{};
+          T spins{};  // their sum after the first half kick, for checks
+          if constexpr (kSpins) {
+            sx = load_as<T>(wx + i), sy = load_as<T>(wy + i), sz = load_as<T>(wz + i);
+            const T ii = kUniform ? splat<T>(inv_inertia0) : load_as<T>(inv_inertia + i);
+            bx = h * load(L::kTx) * ii, by = h * load(L::kTy) * ii, bz = h * load(L::kTz) * ii;
+          }
+          auto half_kick = [&]<int kick>() {
+            const T nx = ux + ax, ny = uy + ay, nz = uz + az;
+            const T sumx = ux + nx, sumy = uy + ny, sumz = uz + nz;
+            if constexpr (kLosses)
+              wn[kick].add(load(L::kDnx) * sumx + load(L::kDny) * sumy + load(L::kDnz) * sumz, q);
+            if constexpr (kSpins) {
+              const T mx_ = sx + bx, my_ = sy + by, mz_ = sz + bz;
+              // Torques come from the tangential forces only (normal forces pass through the
+              // centres).
+              if constexpr (kLosses)
+                wt[kick].add(load(L::kFtx) * sumx + load(L::kFty) * sumy + load(L::kFtz) * sumz +
+                                 load(L::kTx) * (sx + mx_) + load(L::kTy) * (sy + my_) +
+                                 load(L::kTz) * (sz + mz_),
+                             q);
+              sx = mx_, sy = my_, sz = mz_;
+              if constexpr (kick == 0) spins = sx + sy + sz;
+            }
+            ux = nx, uy = ny, uz = nz;
+            if constexpr (kick == 0) {
+              const T check_of_grain = spins + (ux + uy + uz);
+              if constexpr (kIsLanes<T>)
+                checks += check_of_grain;
+              else
+                checks[q & 7] += check_of_grain;
+            }
+          };
+          half_kick.template operator()<0>();
+          if constexpr (kKicks == 2) half_kick.template operator()<1>();
+          store_as(vx + i, ux), store_as(vy + i, uy), store_as(vz + i, uz);
+          if constexpr (kSpins) store_as(wx + i, sx), store_as(wy + i, sy), store_as(wz + i, sz);
+          if constexpr (kDrift) {
+            const T xn = wrap_into_period(load_as<T>(x + i) + step_dt * ux, period);
+            const T yn = load_as<T>(y + i) + step_dt * uy, zn = load_as<T>(z + i) + step_dt * uz;
+            store_as(x + i, xn), store_as(y + i, yn), store_as(z + i, zn);
+            const T mi = kUniform ? splat<T>(mass0) : load_as<T>(mass + i);
+            mx.add(mi * ux, q), my.add(mi * uy, q), mz.add(mi * uz, q);
+            // Written so that NaN fails too.
+            auto inside = (xn >= 0.0) & (xn < period) & finite(yn + zn);
+            if (has_sides) inside = inside & (yn >= 0.0) & (yn <= gap);
+            if (has_base) inside = inside & (zn >= 0.0);
+            const T dx = nearest_image(xn - load_as<T>(x_built + i), period);
+            const T dy = yn - load_as<T>(y_built + i), dz = zn - load_as<T>(z_built + i);
+            const T dyz2 = dy * dy + dz * dz;
+            [[maybe_unused]] const T speed2 = kSpeed ? ux * ux + uy * uy + uz * uz : T{};
+            if constexpr (kIsLanes<T>) {
+              outside = outside | ~inside;
+              dx_mins = select(dx < dx_mins, dx, dx_mins), dx_maxs = select(dx_maxs < dx, dx, dx_maxs);
+              dyz2_maxs = select(dyz2_maxs < dyz2, dyz2, dyz2_maxs);
+              // Written so that a NaN speed is kept.
+              if constexpr (kSpeed) speed2_maxs = select(!(speed2 <= speed2_maxs), speed2, speed2_maxs);
+            } else {
+              const std::size_t l = q & 7;
+              if (!inside) outside[l] = -1;
+              dx_mins[l] = std::min(dx_mins[l], dx), dx_maxs[l] = std::max(dx_maxs[l], dx);
+              dyz2_maxs[l] = std::max(dyz2_maxs[l], dyz2);
+              if constexpr (kSpeed)
+                if (!(speed2 <= speed2_maxs[l])) speed2_maxs[l] = speed2;
+            }
+          }
+          if constexpr (kDrift && kInRegisters) {
+            if constexpr (kIsLanes<T>) {
+              if (!kOnlyWeights) to_weights(i, 8);
+            } else {
+              to_weights(i, 1);  // a block's last grains, fewer than eight
+            }
           }
         };
-        half_kick.template operator()<0>();
-        if constexpr (kKicks == 2) half_kick.template operator()<1>();
-        store_as(vx + i, ux), store_as(vy + i, uy), store_as(vz + i, uz);
-        if constexpr (kRotation) store_as(wx + i, sx), store_as(wy + i, sy), store_as(wz + i, sz);
-        if constexpr (kDrift) {
-          const T xn = wrap_into_period(load_as<T>(x + i) + step_dt * ux, period);
-          const T yn = load_as<T>(y + i) + step_dt * uy, zn = load_as<T>(z + i) + step_dt * uz;
-          store_as(x + i, xn), store_as(y + i, yn), store_as(z + i, zn);
-          const T mi = kUniform ? splat<T>(mass0) : load_as<T>(mass + i);
-          mx.add(mi * ux, q), my.add(mi * uy, q), mz.add(mi * uz, q);
-          // Written so that NaN fails too.
-          auto inside = (xn >= 0.0) & (xn < period) & finite(yn + zn);
-          if (has_sides) inside = inside & (yn >= 0.0) & (yn <= gap);
-          if (has_base) inside = inside & (zn >= 0.0);
-          const T dx = nearest_image(xn - load_as<T>(x_built + i), period);
-          const T dy = yn - load_as<T>(y_built + i), dz = zn - load_as<T>(z_built + i);
-          const T dyz2 = dy * dy + dz * dz;
-          [[maybe_unused]] const T speed2 = kSpeed ? ux * ux + uy * uy + uz * uz : T{};
-          if constexpr (kIsLanes<T>) {
-            outside = outside | ~inside;
-            dx_mins = select(dx < dx_mins, dx, dx_mins), dx_maxs = select(dx_maxs < dx, dx, dx_maxs);
-            dyz2_maxs = select(dyz2_maxs < dyz2, dyz2, dyz2_maxs);
-            // Written so that a NaN speed is kept.
-            if constexpr (kSpeed) speed2_maxs = select(!(speed2 <= speed2_maxs), speed2, speed2_maxs);
-          } else {
-            const std::size_t l = q & 7;
-            if (!inside) outside[l] = -1;
-            dx_mins[l] = std::min(dx_mins[l], dx), dx_maxs[l] = std::max(dx_maxs[l], dx);
-            dyz2_maxs[l] = std::max(dyz2_maxs[l], dyz2);
-            if constexpr (kSpeed)
-              if (!(speed2 <= speed2_maxs[l])) speed2_maxs[l] = speed2;
-          }
+        if constexpr (kWeightsKnown && kIsLanes<T>) {
+          if (weights_only) return kick_grains.template operator()<true>();
         }
-        if constexpr (kDrift && kInRegisters) {
-          if constexpr (kIsLanes<T>) {
-            if (!weights_only) to_weights(i, 8);
-          } else {
-            to_weights(i, 1);  // a block's last grains, fewer than eight
-          }
-        }
+        kick_grains.template operator()<false>();
       };
       std::size_t q = 0;
 #pragma GCC unroll 1
