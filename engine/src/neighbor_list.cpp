@@ -210,6 +210,7 @@ void NeighborList::build(const GrainArrays& g) {
     };
     const Mask8 lane = {0, 1, 2, 3, 4, 5, 6, 7};
     std::vector<std::uint32_t> hits;
+    std::int64_t held[2] = {-1, -1};  // the layer each grid holds (none yet)
     if (first[t] >= first[t + 1]) return thread_pairs_[t].swap(pairs), void(thread_work[t] = work);
     // The layers that hold the part's cells: each entered whole, its cells of the part scanned.
     const std::size_t l_first = static_cast<std::size_t>(
@@ -220,10 +221,13 @@ void NeighborList::build(const GrainArrays& g) {
       const std::size_t next_end =
           l + 1 < layers && layer_of(layer_end) == iz + 1 ? layer_begins_[l + 2] : layer_end;
       const std::uint64_t base = static_cast<std::uint64_t>(iz) * layer_size;
-      fill(grid[0], layer_begin, layer_end, base);
+      // The layer's grid is the last layer's `above` when that was this one (the layers of a
+      // flow are mostly consecutive): each layer's grid filled once.
+      if (held[1] == iz) std::swap(grid[0], grid[1]), std::swap(held[0], held[1]);
+      if (held[0] != iz) fill(grid[0], layer_begin, layer_end, base), held[0] = iz, work.cells += layer_size + 1;
       fill(grid[1], layer_end, next_end, base + layer_size);  // empty without a next layer
+      held[1] = iz + 1, work.cells += layer_size + 1;
       ++work.layers;
-      work.cells += 2 * (layer_size + 1);
       const std::uint32_t* const here = grid[0].data();
       const std::uint32_t* const above = grid[1].data();
       const std::size_t from = std::max(layer_begin, first[t]), to = std::min(layer_end, first[t + 1]);
