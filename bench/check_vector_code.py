@@ -19,7 +19,8 @@ registers. On an AVX-512 build (any zmm in the engine's force loop), it requires
     transposition's 24-48);
   - every force evaluation's pair loop (the largest lambda of each compute_forces_impl, in
     each of its two copies, marking the grains it adds to or not, since the twenty-first
-    session): at least --force-min (117-183: the contact law's lanes);
+    session): at least --force-min (117-183: the contact law's lanes; 87-381 over the two
+    copies in the twenty-first session);
   - the contact test's AVX-512 form (find_contacts_avx512): present, at least --test-min.
 
 Portable and AVX2 builds have no zmm: the check then says so and exits 77 (ctest: skipped).
