@@ -550,9 +550,17 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   const bool clip_wall = scene_.grain_wall.clip_attractive_normal;
   if (m.partitioned_build != m.neighbors.builds()) m.partition(n, offsets, partners);
   const unsigned threads = m.threads;
-  bool loads_are_weights = m.loads_are_weights;  // per evaluation (the region may run several)
-  m.loads_are_weights = false;  // the sums below overwrite them (step() says when kicks left weights)
-  m.mark_touched = m.mark_touched_next;  // (the kicks before it read the last evaluation's)
+  // What an evaluation takes over from the kicks before it, at its start (the region may run
+  // several): whether they left the loads at the weights (the sums below overwrite them; step()
+  // says when kicks left weights), and whether it marks the groups it adds to (those kicks read
+  // the last evaluation's marks).
+  bool loads_are_weights = false;
+  auto begin_evaluation = [&] {
+    loads_are_weights = m.loads_are_weights;
+    m.loads_are_weights = false;
+    m.mark_touched = m.mark_touched_next;
+  };
+  begin_evaluation();
   const double* const radius = g.radius.data();
   double* const loads = m.loads.data();
   constexpr bool kGrainHistory = kGrainFriction && GrainLaw == TangentialLaw::kHistory;
@@ -1028,9 +1036,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           }
           if (another) {
             evaluation = ++m.evaluations;
-            loads_are_weights = m.loads_are_weights;
-            m.loads_are_weights = false;
-            m.mark_touched = m.mark_touched_next;
+            begin_evaluation();
           }
           m.stepped.evaluation.store(ended, std::memory_order_release);
           m.stepped.evaluation.notify_all();
@@ -1223,8 +1229,8 @@ void Simulation::step(std::uint64_t count) {
     const double mass0 = kUniform ? mass[0] : 0.0, inv_mass0 = kUniform ? inv_mass[0] : 0.0,
                  inv_inertia0 = kUniform ? inv_inertia[0] : 0.0;
     double* const loads = m.loads.data();
-    // The groups the last evaluation added to, when it marked them (Impl::group_touched): a
-    // copy of the kick of its own, since the test in the dense beds' kick cost them 2 %.
+    // The groups the last evaluation added to, when it marked them (Impl::group_touched): read
+    // only by the kick's copy of its own (kWeightsKnown), so the dense bed's kick tests nothing.
     [[maybe_unused]] const std::uint16_t* const touched = m.group_touched.data();
     const double* const x_built = m.neighbors.x_at_build().data();
     const double* const y_built = m.neighbors.y_at_build().data();
