@@ -21,6 +21,7 @@
 #include "dem/contact_law.hpp"
 #include "find_contacts.hpp"
 #include "grain_runs.hpp"
+#include "thread_team.hpp"
 #include "initial_packing.hpp"
 #include "lanes.hpp"
 #include "neighbor_list.hpp"
@@ -313,6 +314,8 @@ struct Simulation::Impl {
 };
 
 Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
+  const FullTeams teams(Impl::thread_count(scene_));
+  if (!teams.why_not().empty()) throw std::invalid_argument(teams.why_not());
   std::vector<GrainInit> start =
       scene_.initial_grains.empty() ? random_loose_packing(scene_) : scene_.initial_grains;
   const std::size_t n = start.size();
@@ -1122,6 +1125,9 @@ struct LaneSums {
 void Simulation::step(std::uint64_t count) {
   GrainArrays& g = grains_;
   Impl& m = *impl_;
+  // Before anything moves: the state stays the last step's.
+  const FullTeams teams(m.threads);
+  if (!teams.why_not().empty()) throw SimulationError(describe(step_, time()) + ": " + teams.why_not());
   const std::size_t n = g.size();
   const double dt = scene_.dt, half = 0.5 * dt;
   const double length = scene_.length, width = scene_.width;
@@ -2033,6 +2039,8 @@ SimulationState Simulation::checkpoint() const {
 void Simulation::restore(const SimulationState& s) {
   GrainArrays& g = grains_;
   Impl& m = *impl_;
+  const FullTeams teams(m.threads);
+  if (!teams.why_not().empty()) throw std::invalid_argument(teams.why_not());
   const std::size_t n = g.size();  // = s.grain_count(), checked by resume_scene()
   // The constructor built the grains from the checkpoint's, in its order, then reordered them
   // by cell (run.sort_interval): its place k holds the checkpoint's grain ids[k]. The state

@@ -14,6 +14,14 @@ gtest_discover_tests(engine_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 
 add_executable(engine_physics_tests ${ENGINE_PHYSICS_TEST_SOURCES})
 target_link_libraries(engine_physics_tests PRIVATE dem_engine GTest::gtest_main)
 gtest_discover_tests(engine_physics_tests PROPERTIES LABELS physics TIMEOUT 300 DISCOVERY_TIMEOUT 60)
+# Two threads asked for under a limit of one (OMP_THREAD_LIMIT is read at the program's start,
+# so a run of its own): refused with a message. The test skips without the limit; here a skip
+# is a failure.
+add_test(NAME engine_refuses_threads_beyond_omp_thread_limit
+         COMMAND engine_physics_tests --gtest_filter=Safety.MoreThreadsThanOpenMPsLimitAreRefused)
+set_tests_properties(engine_refuses_threads_beyond_omp_thread_limit PROPERTIES
+                     LABELS physics TIMEOUT 120 ENVIRONMENT OMP_THREAD_LIMIT=1
+                     FAIL_REGULAR_EXPRESSION "SKIPPED")
 
 add_custom_target(engine_tests DEPENDS engine_unit_tests engine_physics_tests)
 

@@ -10,6 +10,10 @@
 #include "dem/simulation.hpp"
 #include "test_util.hpp"
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 namespace dem {
 namespace {
 
@@ -233,6 +237,94 @@ TEST(Safety, CancellationEndsTheRun) {
   EXPECT_EQ(o.end, RunEnd::kCancelled);
   EXPECT_EQ(r.finishes, 1);
 }
+
+#ifdef _OPENMP
+// Every double of the grains' states, by bytes.
+bool same_states(const std::vector<GrainInit>& a, const std::vector<GrainInit>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (std::memcmp(a[i].position.data(), b[i].position.data(), 3 * sizeof(double)) != 0 ||
+        std::memcmp(a[i].velocity.data(), b[i].velocity.data(), 3 * sizeof(double)) != 0 ||
+        std::memcmp(a[i].spin.data(), b[i].spin.data(), 3 * sizeof(double)) != 0)
+      return false;
+  return true;
+}
+
+Scene two_thread_bed() {
+  Scene s = test::bed_scene(test::fcc_bed(6, 6, 4, 0.1, 7));  // 576 grains
+  s.threads = 2;
+  return s;
+}
+
+// Inside a parallel region that cannot nest another, a region of two threads gets one: the
+// engine, whose threads take their parts by number and wait for each other's, would leave the
+// list's second half unscanned or wait forever. Refused, naming the setting, before anything
+// moves: building a simulation there, and stepping one built outside (its state kept).
+TEST(Safety, TwoThreadsInsideARegionThatCannotNestAreRefused) {
+  const Scene s = two_thread_bed();
+  Simulation outside(s);
+  const std::vector<GrainInit> before = outside.grain_states();
+  std::string construct_error, step_error;
+  const int levels = omp_get_max_active_levels();
+  omp_set_max_active_levels(1);
+#pragma omp parallel num_threads(2)
+#pragma omp single
+  {
+    try {
+      Simulation inside(s);
+    } catch (const std::invalid_argument& e) {
+      construct_error = e.what();
+    }
+    try {
+      outside.step(10);
+    } catch (const SimulationError& e) {
+      step_error = e.what();
+    }
+  }
+  omp_set_max_active_levels(levels);
+  std::cout << construct_error << "\n" << step_error << "\n";
+  for (const std::string& m : {construct_error, step_error}) {
+    expect_message_has(m, "run.threads = 2");
+    expect_message_has(m, "OMP_MAX_ACTIVE_LEVELS");
+  }
+  expect_message_has(step_error, "step 0,");
+  EXPECT_EQ(outside.step_count(), 0u);
+  EXPECT_TRUE(same_states(outside.grain_states(), before));
+  outside.step(10);  // outside the region: two threads again
+  EXPECT_EQ(outside.step_count(), 10u);
+}
+
+// OpenMP's dynamic teams (OMP_DYNAMIC=true; libgomp shrinks a team by the load average) are
+// turned off for the engine's calls and back on after them: the same state, bit for bit, as
+// with them off.
+TEST(Safety, DynamicTeamsLeaveTwoThreadsAsTheyAre) {
+  const Scene s = two_thread_bed();
+  Simulation fixed(s);
+  fixed.step(300);
+  omp_set_dynamic(1);
+  Simulation dynamic(s);
+  dynamic.step(300);
+  const bool still_dynamic = omp_get_dynamic() != 0;
+  omp_set_dynamic(0);
+  EXPECT_TRUE(still_dynamic) << "the engine did not give the caller's setting back";
+  EXPECT_TRUE(same_states(fixed.grain_states(), dynamic.grain_states()));
+}
+
+// Run by ctest under OMP_THREAD_LIMIT=1 (tests/engine/CMakeLists.txt, which fails it if it
+// skips); skipped in the suite's own run, where the limit is the default.
+TEST(Safety, MoreThreadsThanOpenMPsLimitAreRefused) {
+  if (omp_get_thread_limit() >= 2) GTEST_SKIP() << "needs OMP_THREAD_LIMIT=1";
+  try {
+    Simulation sim(two_thread_bed());
+    ADD_FAILURE() << "two threads under a limit of one were not refused";
+  } catch (const std::invalid_argument& e) {
+    std::cout << e.what() << "\n";
+    expect_message_has(e.what(), "run.threads = 2");
+    expect_message_has(e.what(), "OMP_THREAD_LIMIT");
+    expect_message_has(e.what(), "at most 1 thread");
+  }
+}
+#endif
 
 }  // namespace
 }  // namespace dem
