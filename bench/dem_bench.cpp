@@ -9,6 +9,7 @@
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -24,6 +25,10 @@
 #include "dem/service/case.hpp"
 #include "dem/simulation.hpp"
 #include "dem/state_io.hpp"
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #ifndef DEM_BENCH_SIMD
 #define DEM_BENCH_SIMD "unknown"
@@ -68,6 +73,61 @@ double cpu_seconds() {
 double kinetic_energy_per_grain(const dem::Simulation& sim) {
   const dem::Sample s = sim.sample();
   return s.kinetic_energy / static_cast<double>(std::max<std::size_t>(1, sim.grain_count()));
+}
+
+// The round trip of a cache line between the engine's first two threads, ns (median of a few
+// rounds; 0 with one thread or without OpenMP): the same OpenMP threads, so the same CPUs
+// under OMP_PROC_BIND. Two threads' speed hangs on it: these hosts place the two CPUs near
+// each other (about 115 ns seen) or far apart (about 450 ns), and move them within minutes
+// (docs/performance.md, twenty-second session), so each run is quoted with the placement it
+// ran in.
+double core_round_trip_ns(unsigned threads) {
+#ifdef _OPENMP
+  if (threads < 2) return 0;
+  // Each round at most 20,000 trips or 20 ms: two threads on one CPU (or a busy one) trade
+  // time slices, not lines, and must not hold the run up for minutes.
+  constexpr int kRounds = 5;
+  constexpr std::uint64_t kTrips = 20000, kStop = ~std::uint64_t{0};
+  constexpr auto kBudget = std::chrono::milliseconds(20);
+  alignas(64) std::atomic<std::uint64_t> ball{0};
+  std::vector<double> rounds;
+#pragma omp parallel num_threads(2)
+  {
+    const bool serves = omp_get_thread_num() == 0;
+    // A team of one (OMP_THREAD_LIMIT=1, say) would wait for an answer forever.
+    const int rounds_run = omp_get_num_threads() == 2 ? kRounds : 0;
+    for (int r = 0; r < rounds_run; ++r) {
+#pragma omp barrier
+      if (serves) {  // sends the odd counts; thread 1 answers each with the next
+        const auto start = std::chrono::steady_clock::now();
+        std::uint64_t trips = 0;
+        for (; trips < kTrips; ++trips) {
+          ball.store(2 * trips + 1, std::memory_order_release);
+          while (ball.load(std::memory_order_acquire) != 2 * trips + 2) {
+          }
+          if (trips % 16 == 15 && std::chrono::steady_clock::now() - start > kBudget) {
+            ++trips;
+            break;
+          }
+        }
+        const std::chrono::duration<double, std::nano> took = std::chrono::steady_clock::now() - start;
+        rounds.push_back(took.count() / static_cast<double>(trips));
+        ball.store(kStop, std::memory_order_release);
+      } else {
+        for (std::uint64_t v; (v = ball.load(std::memory_order_acquire)) != kStop;)
+          if (v % 2 == 1) ball.store(v + 1, std::memory_order_release);
+      }
+#pragma omp barrier
+      if (serves) ball.store(0, std::memory_order_relaxed);
+    }
+  }
+  if (rounds.empty()) return 0;
+  std::sort(rounds.begin(), rounds.end());
+  return rounds[rounds.size() / 2];
+#else
+  (void)threads;
+  return 0;
+#endif
 }
 
 std::string json_escape(const std::string& s) {
@@ -181,6 +241,7 @@ int main(int argc, char** argv) {
 
     dem::Simulation sim(scene);
     if (warmup) sim.step(warmup);
+    const double round_trip_before = core_round_trip_ns(scene.threads);
     const std::uint64_t rebuilds_before = sim.neighbor_rebuilds();
     const auto phases_before = sim.thread_phase_times();
     const auto t0 = std::chrono::steady_clock::now();
@@ -192,6 +253,13 @@ int main(int argc, char** argv) {
     // (Simulation::thread_phase_times): rows, waiting for the others' rows, spills and walls,
     // waiting, kicks, waiting for the end.
     std::vector<dem::Simulation::ThreadPhaseTimes> phases = sim.thread_phase_times();
+    const double round_trip_after = core_round_trip_ns(scene.threads);
+    auto round_trip_json = [&] {
+      if (round_trip_before <= 0) return std::string("null");
+      char out[96];
+      std::snprintf(out, sizeof out, "{\"before\": %.4g, \"after\": %.4g}", round_trip_before, round_trip_after);
+      return std::string(out);
+    };
     for (std::size_t t = 0; t < phases.size() && t < phases_before.size(); ++t) {
       dem::Simulation::ThreadPhaseTimes& p = phases[t];
       const dem::Simulation::ThreadPhaseTimes& b = phases_before[t];
@@ -239,20 +307,23 @@ int main(int argc, char** argv) {
           "\"contacts_per_grain\": %.6g, \"peak_rss_bytes\": %llu, \"state_bytes_per_grain\": "
           "%.6g, \"energy_audit\": %s, \"neighbor_skin_min\": %.6g, \"neighbor_skin_max\": %.6g, "
           "\"neighbor_skin_at_end\": %.6g, \"simd\": \"%s\", \"engine_instruction_set\": \"%s\", "
-          "\"omp_wait_policy\": \"%s\", "
+          "\"omp_wait_policy\": \"%s\", \"core_round_trip_ns\": %s, "
           "\"thread_phase_seconds\": %s, \"command\": \"%s\"}\n",
           throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
           wall, cpu, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
           static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
           scene.energy_audit ? "true" : "false", skin_min, scene.neighbor_skin, sim.neighbor_skin(),
           DEM_BENCH_SIMD, dem::instruction_set(),
-          wait_policy.c_str(), phases_json().c_str(),
+          wait_policy.c_str(), round_trip_json().c_str(), phases_json().c_str(),
           json_escape(command).c_str());
     } else {
       std::printf("command:             %s\n", command.c_str());
       // The engine's own level: a dispatching build's loader chose it for this CPU.
       std::printf("simd:                engine %s; build %s\n", dem::instruction_set(), DEM_BENCH_SIMD);
       std::printf("OMP_WAIT_POLICY:     %s\n", wait_policy.c_str());
+      if (round_trip_before > 0)
+        std::printf("core round trip:     %.0f ns before, %.0f ns after (threads 0 and 1; the host's placement)\n",
+                    round_trip_before, round_trip_after);
       std::printf("grains:              %zu\n", sim.grain_count());
       std::printf("threads:             %u\n", scene.threads);
       std::printf("energy audit:        %s (run.energy_audit)\n", scene.energy_audit ? "on" : "off");

@@ -7,10 +7,13 @@
     speed_peers.py peer-log LOG                 print "loop_seconds cpu_seconds" of a peer's log
     speed_peers.py table RUNS TITLE             the tables (medians, same-run ratios)
     speed_peers.py check LAMMPS_OUT LIGGGHTS_OUT   the two peers' <v_x>(t) and energies side by side
+    speed_peers.py round-trips JSON...          the core round trips dem-bench measured around its
+                                                runs of several threads (the host's placement)
 
 Reduced units: D = 1, m = 1, g = 1.
 """
 import argparse
+import json
 import math
 import re
 import statistics
@@ -152,6 +155,25 @@ def cmd_table(a):
             print("  %-9s %d  <v_x> = %.8g  KE/N = %.8g" % (k[0], k[1], v[0], v[1]))
 
 
+def cmd_round_trips(a):
+    # dem-bench's core_round_trip_ns: null for one thread. The host places the two CPUs near
+    # each other (about 115 ns) or far apart (about 450 ns) and moves them within minutes:
+    # two threads' ratios are read with the placement they ran in (docs/performance.md).
+    seen = []
+    for path in a.json:
+        with open(path) as f:
+            d = json.load(f)
+        rt = d.get("core_round_trip_ns")
+        if rt:
+            seen.append((path.rsplit("/", 1)[-1].removesuffix(".json"), rt["before"], rt["after"]))
+    if not seen:
+        return
+    every = sorted(x for _, b, e in seen for x in (b, e))
+    print("\ncore round trip between the two threads' CPUs (dem-bench, ns, before / after each run):"
+          " median %.0f, %.0f-%.0f" % (statistics.median(every), every[0], every[-1]))
+    print("  " + "  ".join("%s %.0f/%.0f" % x for x in seen))
+
+
 def read_out(path):
     rows = []
     for line in open(path):
@@ -195,6 +217,8 @@ def main():
     s.set_defaults(f=cmd_table)
     s = sub.add_parser("check"); s.add_argument("lammps"); s.add_argument("liggghts")
     s.set_defaults(f=cmd_check)
+    s = sub.add_parser("round-trips"); s.add_argument("json", nargs="*")
+    s.set_defaults(f=cmd_round_trips)
     a = p.parse_args()
     a.f(a)
 

@@ -165,6 +165,7 @@ for c in $codes; do
 done
 
 runs="$out/runs_$scene.txt"
+rm -f "$work"/dem*.json  # the round trips below are this run's
 echo "# code threads repeat grains steps wall_s cpu_s [v_x ke_per_grain]" > "$runs"
 for r in $(seq 1 "$repeat"); do
   for t in $threads; do
@@ -212,4 +213,4 @@ done
 
 each_note=""; [[ $each_cpu -eq 0 ]] || each_note=", one-thread runs on each"
 title="scene $scene: $(basename "$case_file" .toml), $grains grains, start state $(basename "$state"), $steps steps at dt = $dt, $repeat repeat(s), peers' skin $peer_skin${cpus:+, pinned to CPUs $cpus}$each_note, load average $(cut -d' ' -f1-3 /proc/loadavg)"
-"$py" "$helper" table "$runs" "$title" | tee "$out/speed_$scene.txt"
+{ "$py" "$helper" table "$runs" "$title" && "$py" "$helper" round-trips "$work"/dem*.json; } | tee "$out/speed_$scene.txt"

@@ -47,7 +47,8 @@ set_tests_properties(speed_peers_runs_end_to_end PROPERTIES LABELS integration T
 
 # dem-bench's time per phase of each thread (Simulation::thread_phase_times), what two-thread
 # work is judged by (docs/performance.md): the phases of each of two threads add up to the
-# same time, within the wall time; one thread is not timed (zeros). A few seconds.
+# same time, within the wall time; one thread is not timed (zeros); two threads measure their
+# CPUs' round trip (core_round_trip_ns, the host's placement). A few seconds.
 add_test(NAME dem_bench_times_each_thread_s_phases
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/phase_times_test.sh $<TARGET_FILE:dem-bench>
                  ${PROJECT_SOURCE_DIR}/examples/study/w34_h8_theta30.toml)

@@ -22,14 +22,19 @@ for p in phases:
     assert all(p[k] >= 0 for k in keys), p
 totals = [sum(p[k] for k in keys) for p in phases]
 wall = d["wall_seconds"]
+rt = d["core_round_trip_ns"]
 if threads == 1:
+    assert rt is None, rt
     assert totals == [0], phases
 else:
     for total in totals:
         assert total <= wall * 1.001 + 1e-4, f"phases {total} s > wall {wall} s"
         assert total > 0.2 * wall, f"phases {total} s of a {wall} s run"
     assert max(totals) - min(totals) <= 0.04 * max(totals) + 0.001, f"threads' totals {totals}"
-print(f"{threads} thread(s): totals {totals}, wall {wall}")
+    # A cache line's round trip between two CPUs: tens to hundreds of ns (milliseconds when the
+    # two threads share a CPU and trade time slices), never zero, negative or unbounded.
+    assert sorted(rt) == ["after", "before"] and all(0 < rt[k] < 1e9 for k in rt), rt
+print(f"{threads} thread(s): totals {totals}, wall {wall}, core round trip {rt}")
 PY
 }
 check 1

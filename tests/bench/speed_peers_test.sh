@@ -52,6 +52,8 @@ if [[ $codes == *lammps* ]]; then
   need "lammps 2 / lammps 1 rank +median"
   need "lammps 2 / lammps 1 rank on the slower CPU +median"
 fi
+grep -E -q "^core round trip between the two threads' CPUs .*median $number" "$table" \
+  || fail "the table does not give the two threads' core round trip"
 grep -q "200 steps" "$table" || fail "the table does not give the steps"
 grep -q "peers' skin 0.1" "$table" || fail "the table does not give the peers' skin"
 if [[ $codes == *lammps* ]]; then
