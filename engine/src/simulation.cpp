@@ -21,11 +21,11 @@
 #include "dem/contact_law.hpp"
 #include "find_contacts.hpp"
 #include "grain_runs.hpp"
-#include "thread_team.hpp"
 #include "initial_packing.hpp"
 #include "lanes.hpp"
 #include "neighbor_list.hpp"
 #include "periodic.hpp"
+#include "thread_team.hpp"
 #include "transpose.hpp"
 
 namespace dem {
