@@ -206,17 +206,6 @@ TEST(Conservation, PeriodicSeamIndependence) {
   }
 }
 
-bool bitwise_equal(const std::vector<GrainInit>& a, const std::vector<GrainInit>& b) {
-  if (a.size() != b.size()) return false;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    for (int k = 0; k < 3; ++k)
-      if (std::bit_cast<std::uint64_t>(a[i].position[k]) != std::bit_cast<std::uint64_t>(b[i].position[k]) ||
-          std::bit_cast<std::uint64_t>(a[i].velocity[k]) != std::bit_cast<std::uint64_t>(b[i].velocity[k]) ||
-          std::bit_cast<std::uint64_t>(a[i].spin[k]) != std::bit_cast<std::uint64_t>(b[i].spin[k]))
-        return false;
-  return true;
-}
-
 TEST(Reproducibility, SameCaseTwiceIsBitwiseIdentical) {
   for (unsigned threads : {1u, 2u}) {
     Scene s = flowing_bed_scene();
@@ -229,7 +218,7 @@ TEST(Reproducibility, SameCaseTwiceIsBitwiseIdentical) {
     Observer* o2[] = {&r2};
     EXPECT_EQ(first.run(o1).end, RunEnd::kDuration);
     EXPECT_EQ(second.run(o2).end, RunEnd::kDuration);
-    EXPECT_TRUE(bitwise_equal(first.grain_states(), second.grain_states())) << threads << " threads";
+    EXPECT_TRUE(test::bitwise_equal(first.grain_states(), second.grain_states())) << threads << " threads";
     ASSERT_EQ(r1.samples.size(), r2.samples.size());
     for (std::size_t k = 0; k < r1.samples.size(); ++k) {
       EXPECT_EQ(r1.samples[k].mean_velocity, r2.samples[k].mean_velocity);
@@ -282,14 +271,14 @@ TEST(Reproducibility, TwoThreadsKickTheSameWithOrWithoutBarriers) {
   Simulation in_one_call(s);
   in_one_call.step(kSteps);
   EXPECT_GT(in_one_call.neighbor_rebuilds(), 2u);
-  EXPECT_TRUE(bitwise_equal(at_once.grain_states(), in_one_call.grain_states()));
+  EXPECT_TRUE(test::bitwise_equal(at_once.grain_states(), in_one_call.grain_states()));
   EXPECT_EQ(std::bit_cast<std::uint64_t>(at_once.energy().residual),
             std::bit_cast<std::uint64_t>(in_one_call.energy().residual));
   s.max_overlap_fraction = deepest;
   Simulation behind_barriers(s);
   const double behind_barriers_start = waited(behind_barriers);
   for (int k = 0; k < kSteps; ++k) behind_barriers.step(1);
-  EXPECT_TRUE(bitwise_equal(at_once.grain_states(), behind_barriers.grain_states()));
+  EXPECT_TRUE(test::bitwise_equal(at_once.grain_states(), behind_barriers.grain_states()));
   const EnergyAudit a = at_once.energy(), b = behind_barriers.energy();
   EXPECT_EQ(std::bit_cast<std::uint64_t>(a.residual), std::bit_cast<std::uint64_t>(b.residual));
   EXPECT_EQ(std::bit_cast<std::uint64_t>(a.dissipated_sliding), std::bit_cast<std::uint64_t>(b.dissipated_sliding));
@@ -309,7 +298,7 @@ TEST(Reproducibility, ThreeThreadsStepTheSameInOneCallAsOneStepACall) {
   for (int k = 0; k < kSteps; ++k) one_by_one.step(1);
   in_one_call.step(kSteps);
   EXPECT_GT(in_one_call.neighbor_rebuilds(), 1u);
-  EXPECT_TRUE(bitwise_equal(one_by_one.grain_states(), in_one_call.grain_states()));
+  EXPECT_TRUE(test::bitwise_equal(one_by_one.grain_states(), in_one_call.grain_states()));
   EXPECT_EQ(std::bit_cast<std::uint64_t>(one_by_one.energy().residual),
             std::bit_cast<std::uint64_t>(in_one_call.energy().residual));
 }
@@ -322,9 +311,9 @@ TEST(Reproducibility, RandomStartIsReproducibleFromTheSeed) {
   s.seed = 42;
   const auto a = Simulation(s).grain_states();
   const auto b = Simulation(s).grain_states();
-  EXPECT_TRUE(bitwise_equal(a, b));
+  EXPECT_TRUE(test::bitwise_equal(a, b));
   s.seed = 43;
-  EXPECT_FALSE(bitwise_equal(a, Simulation(s).grain_states()));
+  EXPECT_FALSE(test::bitwise_equal(a, Simulation(s).grain_states()));
 }
 
 // ---- Tangential history across neighbour-list rebuilds ------------------------------------
@@ -345,7 +334,7 @@ TEST(ContactHistory, SurvivesNeighbourListRebuilds) {
   test::report("rebuilds_large_skin", static_cast<double>(b.neighbor_rebuilds()));
   EXPECT_GT(a.neighbor_rebuilds(), 30u);
   EXPECT_LT(b.neighbor_rebuilds(), a.neighbor_rebuilds());
-  EXPECT_TRUE(bitwise_equal(a.grain_states(), b.grain_states()));
+  EXPECT_TRUE(test::bitwise_equal(a.grain_states(), b.grain_states()));
   EXPECT_EQ(a.energy().dissipated_sliding, b.energy().dissipated_sliding);
 }
 
@@ -403,7 +392,7 @@ TEST(AdaptiveSkin, OneThreadIsBitwiseTheFixedSkinsRun) {
   EXPECT_LE(largest, adaptive.neighbor_skin);
   EXPECT_LT(smallest, 0.5 * adaptive.neighbor_skin) << "the skin never adapted";
   EXPECT_GT(a.contact_count(), 50u);
-  EXPECT_TRUE(bitwise_equal(a.grain_states(), b.grain_states()));
+  EXPECT_TRUE(test::bitwise_equal(a.grain_states(), b.grain_states()));
   EXPECT_EQ(a.energy().dissipated_sliding, b.energy().dissipated_sliding);
 }
 

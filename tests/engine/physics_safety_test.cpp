@@ -239,17 +239,6 @@ TEST(Safety, CancellationEndsTheRun) {
 }
 
 #ifdef _OPENMP
-// Every double of the grains' states, by bytes.
-bool same_states(const std::vector<GrainInit>& a, const std::vector<GrainInit>& b) {
-  if (a.size() != b.size()) return false;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    if (std::memcmp(a[i].position.data(), b[i].position.data(), 3 * sizeof(double)) != 0 ||
-        std::memcmp(a[i].velocity.data(), b[i].velocity.data(), 3 * sizeof(double)) != 0 ||
-        std::memcmp(a[i].spin.data(), b[i].spin.data(), 3 * sizeof(double)) != 0)
-      return false;
-  return true;
-}
-
 Scene two_thread_bed() {
   Scene s = test::bed_scene(test::fcc_bed(6, 6, 4, 0.1, 7));  // 576 grains
   s.threads = 2;
@@ -289,14 +278,17 @@ TEST(Safety, TwoThreadsInsideARegionThatCannotNestAreRefused) {
   }
   expect_message_has(step_error, "step 0,");
   EXPECT_EQ(outside.step_count(), 0u);
-  EXPECT_TRUE(same_states(outside.grain_states(), before));
+  EXPECT_TRUE(test::bitwise_equal(outside.grain_states(), before));
   outside.step(10);  // outside the region: two threads again
   EXPECT_EQ(outside.step_count(), 10u);
 }
 
 // OpenMP's dynamic teams (OMP_DYNAMIC=true; libgomp shrinks a team by the load average) are
 // turned off for the engine's calls and back on after them: the same state, bit for bit, as
-// with them off.
+// with them off. Whether libgomp would have shrunk the team depends on the machine's load,
+// which a test cannot set: on a loaded one, without the engine's setting, this run hangs or
+// loses the list's second part; on an idle one it checks only that the caller's setting comes
+// back and that the bits are those of fixed teams.
 TEST(Safety, DynamicTeamsLeaveTwoThreadsAsTheyAre) {
   const Scene s = two_thread_bed();
   Simulation fixed(s);
@@ -307,7 +299,7 @@ TEST(Safety, DynamicTeamsLeaveTwoThreadsAsTheyAre) {
   const bool still_dynamic = omp_get_dynamic() != 0;
   omp_set_dynamic(0);
   EXPECT_TRUE(still_dynamic) << "the engine did not give the caller's setting back";
-  EXPECT_TRUE(same_states(fixed.grain_states(), dynamic.grain_states()));
+  EXPECT_TRUE(test::bitwise_equal(fixed.grain_states(), dynamic.grain_states()));
 }
 
 // Run by ctest under OMP_THREAD_LIMIT=1 (tests/engine/CMakeLists.txt, which fails it if it

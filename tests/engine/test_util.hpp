@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <iomanip>
@@ -28,6 +29,19 @@ inline void report(const std::string& key, double value) {
   s << std::setprecision(8) << value;
   ::testing::Test::RecordProperty(key, s.str());
   std::cout << "[ measured ] " << key << " = " << s.str() << std::endl;
+}
+
+// Every double of two sets of grain states (positions, velocities, spins) by its bits: == would
+// call +0 and -0 equal and NaN unequal to itself.
+inline bool bitwise_equal(const std::vector<GrainInit>& a, const std::vector<GrainInit>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      if (std::bit_cast<std::uint64_t>(a[i].position[k]) != std::bit_cast<std::uint64_t>(b[i].position[k]) ||
+          std::bit_cast<std::uint64_t>(a[i].velocity[k]) != std::bit_cast<std::uint64_t>(b[i].velocity[k]) ||
+          std::bit_cast<std::uint64_t>(a[i].spin[k]) != std::bit_cast<std::uint64_t>(b[i].spin[k]))
+        return false;
+  return true;
 }
 
 // A scene with nothing in it: no gravity, no walls, periodic x only.
