@@ -4,12 +4,15 @@
 # to the time of the parallel regions, so every thread's sum is the same (within the fork's
 # latency: 4 % and a millisecond allowed; a phase left out shows when it is more) and no more
 # than the timed steps' wall time. 4,000 steps: a thread the kernel holds back at a fork for a
-# time slice (a few ms, on a loaded machine) is then within the 4 %. A few seconds.
+# time slice (a few ms, on a loaded machine) is then within the 4 %. The host can hold a vCPU
+# back longer (7 ms of 110 ms seen in CI, with the test run alone): a check of two threads that
+# fails is run again, up to three times in all, since a phase left out fails every time and a
+# stolen time slice seldom twice. A few seconds.
 set -euo pipefail
 bench=$1 case=$2
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-check() {  # THREADS
+check_once() {  # THREADS
   timeout 120 "$bench" "$case" --steps 4000 --threads "$1" --json > "$work/out.json"
   /usr/bin/python3 - "$work/out.json" "$1" <<'PY'
 import json, sys
@@ -36,6 +39,14 @@ else:
     assert sorted(rt) == ["after", "before"] and all(0 < rt[k] < 1e9 for k in rt), rt
 print(f"{threads} thread(s): totals {totals}, wall {wall}, core round trip {rt}")
 PY
+}
+check() {  # THREADS
+  local attempt
+  for attempt in 1 2 3; do
+    if check_once "$1"; then return 0; fi
+    echo "attempt $attempt of 3 with $1 thread(s) failed" >&2
+  done
+  return 1
 }
 check 1
 if [[ $(nproc) -ge 2 ]]; then check 2; fi
