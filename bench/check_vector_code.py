@@ -71,13 +71,15 @@ def main():
     kicks = [n for n in size if kick.search(n)]
     # The pair loop: per compute_forces_impl instantiation and copy (marking or not), its
     # largest lambda.
+    # (Its arguments: the thread, and the part with its runs' bounds; the evaluation.)
+    args = r"unsigned int(?:, unsigned int)?(?:, unsigned long)?(?:, int, int)?"
     force_lambda = re.compile(r"^(?:auto )?(dem::Simulation::compute_forces_impl<.*?>\(bool, .*?\))::"
-                              r"\{lambda\(unsigned int(, unsigned long)?\)#\d+\}::operator\(\)"
-                              r"(<(?:true|false)>)?\(unsigned int(, unsigned long)?\) const$")
+                              r"\{lambda\(" + args + r"\)#\d+\}::operator\(\)"
+                              r"(<(?:true|false)>)?\(" + args + r"\) const$")
     largest = {}
     for n in size:
         m = force_lambda.match(n)
-        key = m and (m.group(1), m.group(3))
+        key = m and (m.group(1), m.group(2))
         if m and (key not in largest or size[n] > size[largest[key]]):
             largest[key] = n
     forces = sorted(largest.values())

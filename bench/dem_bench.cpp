@@ -266,6 +266,18 @@ int main(int argc, char** argv) {
       p.rows -= b.rows, p.wait_rows -= b.wait_rows, p.walls -= b.walls;
       p.wait_walls -= b.wait_walls, p.kicks -= b.kicks, p.wait_end -= b.wait_end;
     }
+    // The split of the list's pairs between the threads at the end (it follows their measured
+    // speeds unless run.thread_shares fixes it).
+    const std::vector<double> pair_shares = sim.thread_pair_shares();
+    auto shares_text = [&](const char* separator) {
+      std::string out;
+      for (std::size_t t = 0; t < pair_shares.size(); ++t) {
+        char share[32];
+        std::snprintf(share, sizeof share, "%s%.4g", t ? separator : "", pair_shares[t]);
+        out += share;
+      }
+      return out;
+    };
     auto phases_json = [&] {
       std::ostringstream out;
       out << "[";
@@ -308,14 +320,14 @@ int main(int argc, char** argv) {
           "%.6g, \"energy_audit\": %s, \"neighbor_skin_min\": %.6g, \"neighbor_skin_max\": %.6g, "
           "\"neighbor_skin_at_end\": %.6g, \"simd\": \"%s\", \"engine_instruction_set\": \"%s\", "
           "\"omp_wait_policy\": \"%s\", \"core_round_trip_ns\": %s, "
-          "\"thread_phase_seconds\": %s, \"command\": \"%s\"}\n",
+          "\"thread_phase_seconds\": %s, \"thread_pair_shares\": [%s], \"command\": \"%s\"}\n",
           throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
           wall, cpu, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
           static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
           scene.energy_audit ? "true" : "false", skin_min, scene.neighbor_skin, sim.neighbor_skin(),
           DEM_BENCH_SIMD, dem::instruction_set(),
           wait_policy.c_str(), round_trip_json().c_str(), phases_json().c_str(),
-          json_escape(command).c_str());
+          shares_text(", ").c_str(), json_escape(command).c_str());
     } else {
       std::printf("command:             %s\n", command.c_str());
       // The engine's own level: a dispatching build's loader chose it for this CPU.
@@ -326,6 +338,9 @@ int main(int argc, char** argv) {
                     round_trip_before, round_trip_after);
       std::printf("grains:              %zu\n", sim.grain_count());
       std::printf("threads:             %u\n", scene.threads);
+      if (scene.threads > 1)
+        std::printf("pair shares:         %s (the threads' split at the end; %s)\n", shares_text(" ").c_str(),
+                    scene.thread_shares.empty() ? "their measured speeds" : "run.thread_shares");
       std::printf("energy audit:        %s (run.energy_audit)\n", scene.energy_audit ? "on" : "off");
       if (scene.skin_adapts())
         std::printf("neighbour skin:      adapts %g-%g D (run.neighbor_skin_min), %g at the end\n",

@@ -115,6 +115,7 @@ struct Simulation::Impl {
       : neighbors(scene.length, scene.width, scene.neighbor_skin, thread_count(scene)) {
     threads = thread_count(scene);
     stride = load_stride(scene.energy_audit);
+    if (threads > 1) thread_shares = scene.thread_shares;
   }
   static unsigned thread_count(const Scene& scene) {
 #ifdef _OPENMP
@@ -198,12 +199,16 @@ struct Simulation::Impl {
   double deepest_overlap = 0;
   std::uint32_t deepest_i = 0, deepest_j = 0;  // j == UINT32_MAX - wall for a wall
 
-  // Threads of the force loop (OpenMP). Thread t owns the rows [rows[t], rows[t+1]) of the
-  // half neighbour list (balanced by pair count at each rebuild, on the kicks' 64-grain blocks)
-  // and the grains of that range: it writes their sums in place, and what its pairs give to
-  // grains beyond its range (j > i) into its spill, which the owners add after their walls in
-  // thread order. So the sums are the same run to run for a given thread count, without
-  // atomics on them.
+  // Threads of the force loop (OpenMP). The rows of the half neighbour list are cut into parts
+  // (Impl::partition: at each rebuild, by pair count, on the kicks' 64-grain blocks), and
+  // thread t does the parts [thread_parts[t], thread_parts[t + 1]): the rows [rows[t],
+  // rows[t + 1]) and the grains of that range. A part writes its grains' sums in place and what
+  // its pairs give to grains beyond it (j > i) into its own spill, which the grains' part adds
+  // after its walls, in part order, whichever thread did either part. So each grain's sum is
+  // made the same way whatever the parts' threads: the split between threads may follow their
+  // measured speeds (Impl::balance) and the results are still the same run to run for a given
+  // thread count, without atomics on the sums. The parts lie around the even cuts, a few
+  // each side (kPartsEachSide, kPartStep): far from them a thread's rows are one part.
   struct Spill {
     std::uint32_t begin = 0, size = 0;  // grains [begin, begin + size)
     std::vector<double> values;         // stride per grain, as Impl::loads
@@ -246,8 +251,8 @@ struct Simulation::Impl {
   struct alignas(64) Published {
     std::atomic<std::uint64_t> evaluation{0};
   };
-  // Per thread: the last evaluation whose spilling rows it has done (its spill complete), for
-  // the threads that add that spill without a barrier between (compute_forces_impl,
+  // Per part: the last evaluation whose spilling rows are done (its spill complete), for the
+  // threads that add that spill without a barrier between (compute_forces_impl,
   // after_every_thread false).
   std::unique_ptr<Published[]> rows_done;
   // Per thread: the last evaluation it has kicked after, when several run in one parallel
@@ -256,15 +261,18 @@ struct Simulation::Impl {
   // end.
   std::unique_ptr<Published[]> kicked;
   Published stepped;
-  unsigned rows_done_threads = 0;
+  std::size_t rows_done_parts = 0;
   std::uint64_t evaluations = 0;  // those without a barrier, counted from 1
-  std::vector<std::uint32_t> rows;
-  // Per thread: its first row with a partner beyond its range (rows[t + 1] when none). The
-  // thread does its rows from there first, so that its spill is complete, and the next
-  // thread may add it and kick, while it does the rest of its rows.
+  std::vector<std::uint32_t> rows;           // per thread, and n last: rows[t] = part_rows[thread_parts[t]]
+  std::vector<std::uint32_t> part_rows;      // per part, and n last: its first row
+  std::vector<unsigned> thread_parts;        // per thread, and the part count last: its first part
+  std::vector<unsigned> even_cuts;           // per thread: its first part in the even split
+  // Per part: its first row with a partner beyond the part (the next part's first row when
+  // none). The part's rows from there run first, so that its spill is complete, and the next
+  // part's thread may add it and kick, while the rest are done.
   std::vector<std::uint32_t> spill_rows;
   std::vector<Spill> spills;
-  std::vector<Sums> sums;
+  std::vector<Sums> sums;  // per part
   // Each thread's batch of contacts for the contact law (dem/contact_law.hpp). 256 pairs of
   // the list a block (about 100 contacts on a dense bed): scene a 1.07x without the audit
   // against 64, 1.02x with it; 512 no longer fits the caches (0.88; docs/performance.md).
@@ -272,37 +280,57 @@ struct Simulation::Impl {
   std::vector<std::unique_ptr<Batch>> batches;
   std::uint64_t partitioned_build = 0;
   static constexpr std::uint32_t kRowBlock = 64;  // grains: the kick pass's block (step())
+  // The parts: kPartsEachSide cuts on either side of each even cut (thread t of T at t / T of the
+  // pairs), kPartStep / T of the pairs apart: a thread's share can move by up to
+  // kPartsEachSide * kPartStep / T of the pairs (0.12 for two threads: speeds 1.6 apart), in
+  // steps of kPartStep / T. Each cut adds a spill (a few hundred grains on scene a).
+  static constexpr int kPartsEachSide = 2;
+  static constexpr double kPartStep = 0.12;
   void partition(std::size_t n, std::span<const std::uint32_t> offsets,
                  std::span<const std::uint32_t> partners) {
     partitioned_build = neighbors.builds();
-    rows.assign(threads + 1, static_cast<std::uint32_t>(n));
-    rows[0] = 0;
     const std::uint64_t pairs = offsets[n];
-    for (unsigned t = 1; t < threads; ++t) {
-      const std::uint64_t target = pairs * t / threads;
+    // On the kicks' blocks: the thread that sums a grain's forces (its row and its walls) kicks
+    // it too, and may do so before the other threads are done (compute_forces_impl).
+    auto cut_at = [&](double fraction) {
+      const auto target = static_cast<std::uint64_t>(std::clamp(fraction, 0.0, 1.0) * static_cast<double>(pairs));
       const auto it = std::lower_bound(offsets.begin(), offsets.begin() + n, target);
-      // On the kicks' blocks: the thread that sums a grain's forces (its row and its walls)
-      // kicks it too, and may do so before the other threads are done (compute_forces_impl).
       const std::uint32_t row = static_cast<std::uint32_t>(it - offsets.begin());
-      const std::uint32_t on_block = (row + kRowBlock / 2) / kRowBlock * kRowBlock;
-      rows[t] = std::max(rows[t - 1], std::min(on_block, static_cast<std::uint32_t>(n)));
+      return std::min((row + kRowBlock / 2) / kRowBlock * kRowBlock, static_cast<std::uint32_t>(n));
+    };
+    part_rows.assign(1, 0);
+    even_cuts.assign(threads + 1, 0);
+    for (unsigned t = 1; t < threads; ++t) {
+      const double even = static_cast<double>(t) / threads, step = kPartStep / threads;
+      for (int k = -kPartsEachSide; k <= kPartsEachSide; ++k) {
+        const std::uint32_t row = cut_at(even + k * step);
+        if (row > part_rows.back() && row < n) part_rows.push_back(row);
+        // (At n, the cut is the end: marked, set once the parts are counted.)
+        if (k == 0) even_cuts[t] = row < n ? static_cast<unsigned>(part_rows.size() - 1)
+                                : std::numeric_limits<unsigned>::max();
+      }
     }
-    spills.resize(threads);
-    sums.resize(threads);
+    part_rows.push_back(static_cast<std::uint32_t>(n));
+    const unsigned parts = static_cast<unsigned>(part_rows.size() - 1);
+    for (unsigned t = 1; t <= threads; ++t) even_cuts[t] = std::min(even_cuts[t], parts);
+    even_cuts[threads] = parts;
+    spills.resize(parts);
+    sums.resize(parts);
     while (batches.size() < threads) batches.push_back(std::make_unique<Batch>());
-    spill_rows.resize(threads);
-    for (unsigned t = 0; t < threads; ++t) {
-      std::uint32_t top = 0;  // one past the highest partner of the thread's rows
-      spill_rows[t] = rows[t + 1];
+    spill_rows.resize(parts);
+    for (unsigned p = 0; p < parts; ++p) {
+      std::uint32_t top = 0;  // one past the highest partner of the part's rows
+      const std::uint32_t end = part_rows[p + 1];
+      spill_rows[p] = end;
       // A row's partners are sorted: its last is its highest.
-      for (std::uint32_t i = rows[t]; i < rows[t + 1]; ++i)
+      for (std::uint32_t i = part_rows[p]; i < end; ++i)
         if (offsets[i + 1] > offsets[i]) {
           const std::uint32_t highest = partners[offsets[i + 1] - 1];
           top = std::max(top, highest + 1);
-          if (highest >= rows[t + 1]) spill_rows[t] = std::min(spill_rows[t], i);
+          if (highest >= end) spill_rows[p] = std::min(spill_rows[p], i);
         }
-      Spill& s = spills[t];
-      s.begin = rows[t + 1];
+      Spill& s = spills[p];
+      s.begin = end;
       s.size = top > s.begin ? top - s.begin : 0;
       s.values.assign(std::size_t{s.size} * stride, 0.0);
       s.touched.assign((s.size + 63) / 64, 0);
@@ -310,12 +338,89 @@ struct Simulation::Impl {
       // memory: give back what is much more than needed.
       if (s.values.capacity() > 2 * s.values.size() + 1024) s.values.shrink_to_fit();
     }
+    assign(cuts_for(offsets));
+  }
+  // Thread t does the parts [cuts[t], cuts[t + 1]).
+  void assign(const std::vector<unsigned>& cuts) {
+    thread_parts = cuts;
+    rows.resize(threads + 1);
+    for (unsigned t = 0; t <= threads; ++t) rows[t] = part_rows[thread_parts[t]];
+  }
+
+  // The split's balance. Each thread's seconds per listed pair in its rows and walls (the
+  // kicks are left out: a thread's kicks wait for the sums the thread before carries), measured
+  // over the evaluations since the last balance; the split gives each thread a share of the
+  // pairs in proportion to its speed, to the nearest part. Measured once kBalanceEvery
+  // evaluations have passed (thread 0, between evaluations, while the others wait: balance),
+  // kept across list builds; fixed by Scene::thread_shares.
+  static constexpr std::uint64_t kBalanceEvery = 100;
+  std::vector<double> thread_shares;      // Scene::thread_shares, or empty
+  std::vector<double> seconds_per_pair;   // per thread, the last measured (empty: none yet)
+  std::vector<double> busy_at_balance;    // per thread: its rows' and walls' seconds then
+  std::uint64_t balanced_at = 0;          // the evaluation (Impl::evaluations) of the last
+  // The cuts of the pairs' shares: Scene::thread_shares, else in proportion to the threads'
+  // measured speeds, else even.
+  std::vector<unsigned> cuts_for(std::span<const std::uint32_t> offsets) const {
+    const unsigned parts = static_cast<unsigned>(part_rows.size() - 1);
+    std::vector<double> speed(threads, 1.0);
+    if (!thread_shares.empty())
+      speed = thread_shares;
+    else if (seconds_per_pair.size() == threads)
+      for (unsigned t = 0; t < threads; ++t) speed[t] = 1 / seconds_per_pair[t];
+    else
+      return even_cuts;
+    const double total_speed = std::accumulate(speed.begin(), speed.end(), 0.0);
+    const double pairs = offsets[part_rows.back()];
+    std::vector<unsigned> cuts(threads + 1, parts);
+    cuts[0] = 0;
+    double before = 0;  // the speeds of the threads before t
+    for (unsigned t = 1; t < threads; ++t) {
+      before += speed[t - 1];
+      const double target = pairs * before / total_speed;
+      unsigned best = cuts[t - 1];
+      for (unsigned b = cuts[t - 1]; b <= parts; ++b)
+        if (std::abs(offsets[part_rows[b]] - target) < std::abs(offsets[part_rows[best]] - target)) best = b;
+      cuts[t] = best;
+    }
+    return cuts;
+  }
+  // Thread `t`'s rows' and walls' seconds so far (PhaseClock), per thread.
+  template <typename BusySeconds>
+  void balance(std::span<const std::uint32_t> offsets, BusySeconds&& busy_seconds) {
+    if (!thread_shares.empty() || threads < 2) return;
+    if (busy_at_balance.size() != threads) {
+      busy_at_balance.assign(threads, 0.0);
+      for (unsigned t = 0; t < threads; ++t) busy_at_balance[t] = busy_seconds(t);
+      balanced_at = evaluations;
+      return;
+    }
+    if (evaluations < balanced_at + kBalanceEvery) return;
+    std::vector<double> cost(threads);
+    for (unsigned t = 0; t < threads; ++t) {
+      const double busy = busy_seconds(t), spent = busy - busy_at_balance[t];
+      busy_at_balance[t] = busy;
+      const double pairs = offsets[rows[t + 1]] - offsets[rows[t]];
+      cost[t] = spent > 0 && pairs > 0 ? spent / pairs : 0;
+    }
+    balanced_at = evaluations;
+    if (std::find(cost.begin(), cost.end(), 0.0) != cost.end()) return;  // a thread with no work
+    seconds_per_pair = cost;
+    const std::vector<unsigned> cuts = cuts_for(offsets);
+    if (cuts != thread_parts) assign(cuts);
   }
 };
 
 Simulation::Simulation(Scene scene) : scene_(std::move(scene)) {
   const FullTeams teams(Impl::thread_count(scene_));
   if (!teams.why_not().empty()) throw std::invalid_argument(teams.why_not());
+  if (!scene_.thread_shares.empty()) {
+    bool positive = true;
+    for (double share : scene_.thread_shares) positive = positive && std::isfinite(share) && share > 0;
+    if (scene_.thread_shares.size() != scene_.threads || !positive)
+      throw std::invalid_argument("thread_shares: " + std::to_string(scene_.thread_shares.size()) +
+                                  " values for " + std::to_string(scene_.threads) +
+                                  " threads; give one finite value > 0 per thread, or none");
+  }
   std::vector<GrainInit> start =
       scene_.initial_grains.empty() ? random_loose_packing(scene_) : scene_.initial_grains;
   const std::size_t n = start.size();
@@ -400,6 +505,19 @@ std::vector<Simulation::ThreadPhaseTimes> Simulation::thread_phase_times() const
   std::vector<ThreadPhaseTimes> out;
   for (const Impl::PhaseClock& clock : impl_->phase_clocks) out.push_back(clock.times);
   return out;
+}
+
+std::vector<double> Simulation::thread_pair_shares() const {
+  const Impl& m = *impl_;
+  const auto offsets = m.neighbors.offsets();
+  std::vector<double> shares(m.threads, 0.0);
+  if (m.rows.size() != m.threads + 1 || offsets.empty() || offsets.back() == 0) {
+    shares[0] = 1;
+    return shares;
+  }
+  for (unsigned t = 0; t < m.threads; ++t)
+    shares[t] = static_cast<double>(offsets[m.rows[t + 1]] - offsets[m.rows[t]]) / offsets.back();
+  return shares;
 }
 
 std::size_t Simulation::state_bytes() const {
@@ -657,25 +775,29 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     }
   };
 
-  // Thread t's rows. Its spill is complete before the rows that reach no grain beyond its
-  // range (Impl::spill_rows): then, unless `spilled` is 0, it is published as that evaluation's
-  // (Impl::rows_done): the next threads may add it and kick their grains, which none of this
-  // thread's remaining rows reads.
+  // Part p's rows, on thread t, in two runs: first the rows that spill (Impl::spill_rows, the
+  // last of the part), then the others; runs [run_from, run_to) of them (a thread does its last
+  // part's first run before its other parts, and its second run after). The part's spill is
+  // complete after its first run: then, unless `spilled` is 0, it is published as that
+  // evaluation's (Impl::rows_done): the next parts' threads may add it and kick their grains,
+  // which none of the part's remaining rows reads.
   // kMark: whether the evaluation marks the groups it adds to (Impl::mark_touched), in a copy
   // of its own: with a test per block, a dense bed, which never marks, lost about 1 %.
-  auto body = [&]<bool kMark>(unsigned t, std::uint64_t spilled) {
-    const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
-    // Each grain's loads start from its weight (and zeros), in one pass, unless the kicks
-    // already left them so.
-    if (!loads_are_weights)
-      for (std::uint32_t i = first; i < end; ++i)
-        start_loads<kAudit>(loads + std::size_t{i} * kStride, g.mass[i], gravity);
-    // Every load holds its weight now, whether the kicks left them so or the loop above did.
+  auto body = [&]<bool kMark>(unsigned t, unsigned part, std::uint64_t spilled, int run_from, int run_to) {
+    const std::uint32_t first = m.part_rows[part], end = m.part_rows[part + 1];
     [[maybe_unused]] std::uint16_t* const touched = m.group_touched.data();
-    if constexpr (kMark) std::fill(touched + first / 8, touched + (end + 7) / 8, std::uint16_t{0});
-    Impl::Spill& spill = m.spills[t];
-    spill.clear(kStride);
-    Impl::Sums sums;
+    Impl::Spill& spill = m.spills[part];
+    if (run_from == 0) {
+      // Each grain's loads start from its weight (and zeros), in one pass, unless the kicks
+      // already left them so.
+      if (!loads_are_weights)
+        for (std::uint32_t i = first; i < end; ++i)
+          start_loads<kAudit>(loads + std::size_t{i} * kStride, g.mass[i], gravity);
+      // Every load holds its weight now, whether the kicks left them so or the loop above did.
+      if constexpr (kMark) std::fill(touched + first / 8, touched + (end + 7) / 8, std::uint16_t{0});
+      spill.clear(kStride);
+    }
+    Impl::Sums sums = run_from == 0 ? Impl::Sums{} : m.sums[part];
     Impl::Batch& b = *m.batches[t];
     // Local copies: accessed through the closure, the arrays' addresses would be reloaded at
     // every use (a byte store may alias them) and the loops would not vectorise.
@@ -720,10 +842,10 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     static_assert(kBlock % 64 == 0, "find_contacts takes the block 64 pairs at a time");
     const PairTestInput pair_test{pair_row, partner, x, y, z, radius, monodisperse, uniform_reach, period};
     const PairSpringsView springs{spring_held, spring_x, spring_y, spring_z};
-    // The rows that spill first (the last of the range), then the others: for the last thread,
+    // The rows that spill first (the last of the part), then the others: for the last part,
     // which spills nothing, and for one thread, all rows in the second run (the order of before).
-    const std::uint32_t spilling = std::clamp(m.spill_rows[t], first, end);
-    for (int run = 0; run < 2; ++run) {
+    const std::uint32_t spilling = std::clamp(m.spill_rows[part], first, end);
+    for (int run = run_from; run < run_to; ++run) {
       const std::uint32_t from = run == 0 ? spilling : first, to = run == 0 ? end : spilling;
       row = from;
       const std::uint32_t k_end = offsets[to];
@@ -821,26 +943,37 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
       }
       flush_row();
       if (run == 0 && spilled != 0) {
-        Impl::Published& done = m.rows_done[t];
+        Impl::Published& done = m.rows_done[part];
         done.evaluation.store(spilled, std::memory_order_release);
         done.evaluation.notify_all();
       }
     }
-    m.sums[t] = sums;
+    m.sums[part] = sums;
   };
-  auto rows = [&](unsigned t, std::uint64_t spilled) {
+  auto part_rows = [&](unsigned t, unsigned part, std::uint64_t spilled, int run_from, int run_to) {
     if (m.mark_touched)
-      body.template operator()<true>(t, spilled);
+      body.template operator()<true>(t, part, spilled, run_from, run_to);
     else
-      body.template operator()<false>(t, spilled);
+      body.template operator()<false>(t, part, spilled, run_from, run_to);
+  };
+  // Thread t's parts: first the first runs of those whose spills reach the next threads'
+  // grains (the rows that read them), from its last part down, then the rest in order, so that
+  // the next thread may go on from its first part as early as it can.
+  auto rows = [&](unsigned t, std::uint64_t spilled) {
+    const unsigned from = m.thread_parts[t], to = m.thread_parts[t + 1];
+    unsigned early = to;  // the parts [early, to) did their first run first
+    while (early > from && m.spills[early - 1].begin + m.spills[early - 1].size > m.rows[t + 1])
+      part_rows(t, --early, spilled, 0, 1);
+    for (unsigned p = from; p < to; ++p) part_rows(t, p, spilled, p < early ? 0 : 1, 2);
   };
 
-  // Walls: only the grains the neighbour list found near a wall are tested, wall by wall in the
-  // order base, y = 0, y = W (each grain's forces are summed in that order whatever the threads).
-  auto walls = [&](unsigned t) {
-    Impl::Sums& sums = m.sums[t];
+  // Walls: only the grains the neighbour list found near a wall are tested, part by part
+  // (their sums in the part's), wall by wall in the order base, y = 0, y = W (each grain's forces
+  // are summed in that order whatever the threads).
+  auto part_walls = [&](unsigned t, unsigned part) {
+    Impl::Sums& sums = m.sums[part];
     Impl::Batch& b = *m.batches[t];
-    const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
+    const std::uint32_t first = m.part_rows[part], end = m.part_rows[part + 1];
     std::uint16_t* const touched = marks();
     auto one_wall = [&](Wall w, double nx, double ny, double nz, std::span<const std::uint32_t> near) {
       const auto* lo = std::lower_bound(near.data(), near.data() + near.size(), first);
@@ -864,7 +997,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           }
           add_sums(sums, b, q, 2 * radius[i], i, UINT32_MAX - w);
           add_contact.template operator()<kWallFriction, false>(b, q, i, radius[i], nullptr, 0, 0.0,
-                                                                false, end, m.spills[t]);
+                                                                false, end, m.spills[part]);
         }
         // The grains' groups marked apart from the additions (a test there cost a dense bed 4 %).
         if (touched)
@@ -900,14 +1033,14 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     }
   };
 
-  // What earlier threads spilled onto this thread's grains, in thread order: the sums are the
-  // same run to run for a given thread count. Without a barrier before (evaluation > 0), each
-  // spill is waited for until its thread's rows are done: the seconds waited are returned.
-  auto gather = [&](unsigned t, std::uint64_t evaluation) {
-    const std::uint32_t first = m.rows[t], end = m.rows[t + 1];
+  // What earlier parts spilled onto this part's grains, in part order: the sums are the same
+  // whichever threads did the parts. Without a barrier before (evaluation > 0), each spill is
+  // waited for until its part's first run of rows is done: the seconds waited are returned.
+  auto part_gather = [&](unsigned part, std::uint64_t evaluation) {
+    const std::uint32_t first = m.part_rows[part], end = m.part_rows[part + 1];
     std::uint16_t* const touched = marks();
     double waited = 0;
-    for (unsigned u = 0; u < t; ++u) {
+    for (unsigned u = 0; u < part; ++u) {
       const Impl::Spill& s = m.spills[u];
       const std::uint32_t lo = std::max(first, s.begin);
       const std::uint32_t hi = std::min<std::uint32_t>(end, s.begin + s.size);
@@ -929,6 +1062,14 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     }
     return waited;
   };
+  auto walls = [&](unsigned t) {
+    for (unsigned p = m.thread_parts[t]; p < m.thread_parts[t + 1]; ++p) part_walls(t, p);
+  };
+  auto gather = [&](unsigned t, std::uint64_t evaluation) {
+    double waited = 0;
+    for (unsigned p = m.thread_parts[t]; p < m.thread_parts[t + 1]; ++p) waited += part_gather(p, evaluation);
+    return waited;
+  };
 
   // Each phase timed per thread (a few clock reads a step) when there are several:
   // thread_phase_times().
@@ -943,8 +1084,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     std::size_t contacts = 0;
     double deepest = 0;
     std::uint32_t deepest_i = 0, deepest_j = 0;
-    for (unsigned t = 0; t < threads; ++t) {
-      const Impl::Sums& s = m.sums[t];
+    for (const Impl::Sums& s : m.sums) {  // in part order
       elastic += s.elastic;
       springs += s.springs;
       tangential_damping += s.tangential_damping;
@@ -973,11 +1113,11 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     // of earlier threads, in thread order, in both forms of the region below (the same bits
     // whichever runs).
     std::uint64_t evaluation = after_every_thread ? 0 : ++m.evaluations;
-    if (m.rows_done_threads != threads) {
-      m.rows_done.reset(new Impl::Published[threads]);
-      m.kicked.reset(new Impl::Published[threads]);
-      m.rows_done_threads = threads;
+    if (m.rows_done_parts != m.spills.size()) {
+      m.rows_done.reset(new Impl::Published[m.spills.size()]);
+      m.rows_done_parts = m.spills.size();
     }
+    if (!m.kicked) m.kicked.reset(new Impl::Published[threads]);
     // Without barriers, the region runs evaluations until `next` (thread 0, once every thread
     // has kicked) says to stop: a fork and a join per step cost the threads about 3 us on
     // these hosts with libgomp's default waits, and tens of microseconds with passive ones
@@ -1033,6 +1173,10 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           another = false;
           try {
             total_sums();
+            m.balance(offsets, [&](unsigned u) {
+              const ThreadPhaseTimes& times = m.phase_clocks[u].times;
+              return times.rows + times.walls;
+            });
             another = next();
           } catch (...) {
             failure = std::current_exception();
@@ -1641,8 +1785,7 @@ void Simulation::step(std::uint64_t count) {
     if (!cannot_stop) {
       double deepest = 0;
       std::size_t contacts = 0;
-      for (unsigned u = 0; u < threads; ++u)
-        deepest = std::max(deepest, m.sums[u].deepest), contacts += m.sums[u].contacts;
+      for (const Impl::Sums& sums : m.sums) deepest = std::max(deepest, sums.deepest), contacts += sums.contacts;
       if (must_stop(deepest, contacts)) return;
     }
     const std::size_t a = share_begin(t, true), b = std::max(a, share_begin(t + 1, true));

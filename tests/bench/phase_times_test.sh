@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# dem-bench's time per phase of each thread (thread_phase_seconds, Simulation::thread_phase_times):
+# dem-bench's time per phase of each thread (thread_phase_seconds, Simulation::thread_phase_times)
+# and the threads' split of the pairs (thread_pair_shares, fractions adding up to one). Phases:
 # one entry a thread (one thread is not timed: zeros); the phases of each of two threads add up
 # to the time of the parallel regions, so every thread's sum is the same (within the fork's
 # latency: 4 % and a millisecond allowed; a phase left out shows when it is more) and no more
@@ -23,6 +24,9 @@ assert len(phases) == threads, f"{len(phases)} entries for {threads} threads"
 for p in phases:
     assert sorted(p) == sorted(keys), p
     assert all(p[k] >= 0 for k in keys), p
+# The threads' split of the list's pairs at the end: a fraction each, all of them together.
+shares = d["thread_pair_shares"]
+assert len(shares) == threads and all(0 <= x <= 1 for x in shares) and abs(sum(shares) - 1) < 1e-9, shares
 totals = [sum(p[k] for k in keys) for p in phases]
 wall = d["wall_seconds"]
 rt = d["core_round_trip_ns"]

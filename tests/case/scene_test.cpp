@@ -45,6 +45,9 @@ TEST(Scene, DefaultsArePhysicsMdStudyValues) {
   EXPECT_FALSE(scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin = 0.03\n").skin_adapts());
   EXPECT_FALSE(scene_of(std::string(kMinimalToml) + "[run]\nenergy_audit = false\n").energy_audit);
   EXPECT_TRUE(scene_of(std::string(kMinimalToml) + "[run]\nenergy_audit = true\n").energy_audit);
+  EXPECT_TRUE(s.thread_shares.empty());  // the split follows the threads' measured speeds
+  EXPECT_EQ(scene_of(std::string(kMinimalToml) + "[run]\nthreads = 2\nthread_shares = [1, 1.5]\n").thread_shares,
+            (std::vector<double>{1, 1.5}));
   EXPECT_EQ(s.initial_packing_fraction, 0.3);
   EXPECT_EQ(s.polydispersity, 0);
   EXPECT_TRUE(s.initial_grains.empty());
@@ -99,6 +102,10 @@ TEST(Scene, OutOfRangeNamesFieldAndRange) {
       "run.neighbor_skin_min", {"0 < neighbor_skin_min <= 0.2", "run.neighbor_skin = 0.2"});
   expect_case_error([] { scene_of(std::string(kMinimalToml) + "[run]\nneighbor_skin_min = -0.1\n"); },
                     "run.neighbor_skin_min", {"0 < neighbor_skin_min"});
+  expect_case_error([] { scene_of(std::string(kMinimalToml) + "[run]\nthreads = 2\nthread_shares = [1]\n"); },
+                    "run.thread_shares", {"1 values for run.threads = 2", "one per thread"});
+  expect_case_error([] { scene_of(std::string(kMinimalToml) + "[run]\nthreads = 2\nthread_shares = [1, 0]\n"); },
+                    "run.thread_shares[1]", {"0 < thread_shares", "relative speed"});
   expect_case_error(
       [] { scene_of(std::string(kMinimalToml) + "[observables.regime]\nsupported_base_ratio = 1.5\n"); },
       "observables.regime.supported_base_ratio", {"0 < supported_base_ratio <= 1"});

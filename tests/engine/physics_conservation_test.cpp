@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <stdexcept>
 
 #include "dem/materials.hpp"
 #include "dem/simulation.hpp"
@@ -301,6 +302,67 @@ TEST(Reproducibility, ThreeThreadsStepTheSameInOneCallAsOneStepACall) {
   EXPECT_TRUE(test::bitwise_equal(one_by_one.grain_states(), in_one_call.grain_states()));
   EXPECT_EQ(std::bit_cast<std::uint64_t>(one_by_one.energy().residual),
             std::bit_cast<std::uint64_t>(in_one_call.energy().residual));
+}
+
+// The threads' split of the force rows may follow their measured speeds (Scene::thread_shares
+// empty) or be fixed; either way each grain's sums are made alike (the rows' parts keep their
+// spills apart), so the split leaves every bit as it is. A bed of 1,536 grains (24 of the kicks'
+// blocks: the parts lie 6 % of the pairs apart around the even cut) sliding over the base at
+// 20 D per time unit under 50 g, its grains reordered every 250 steps, on two and three
+// threads: shares from one thread three times as fast as the other to the reverse. The
+// shares the runs took are checked apart, so the test cannot pass by splitting alike.
+TEST(Reproducibility, TheThreadsSplitLeavesTheBitsAsTheyAre) {
+  constexpr int kSteps = 1200;
+  Scene base = test::bed_scene(test::fcc_bed(6, 16, 4, 0.1, 5));
+  base.gravity *= 50;
+  base.sort_interval = 250;
+  for (GrainInit& g : base.initial_grains) g.velocity.x() += 20;
+  for (unsigned threads : {2u, 3u}) {
+    SCOPED_TRACE(std::to_string(threads) + " threads");
+    Scene s = base;
+    s.threads = threads;
+    std::vector<std::vector<double>> fixed = {std::vector<double>(threads, 1.0)};
+    fixed.push_back(fixed[0]), fixed.back().front() = 3;   // the first thread faster
+    fixed.push_back(fixed[0]), fixed.back().back() = 3;    // the last
+    std::vector<std::vector<double>> shares_taken;
+    Simulation measured(s);
+    measured.step(kSteps);
+    EXPECT_GT(measured.neighbor_rebuilds(), 4u);
+    for (const std::vector<double>& shares : fixed) {
+      s.thread_shares = shares;
+      Simulation sim(s);
+      sim.step(kSteps / 2);
+      shares_taken.push_back(sim.thread_pair_shares());
+      sim.step(kSteps - kSteps / 2);
+      EXPECT_TRUE(test::bitwise_equal(measured.grain_states(), sim.grain_states()));
+      EXPECT_EQ(std::bit_cast<std::uint64_t>(measured.energy().residual),
+                std::bit_cast<std::uint64_t>(sim.energy().residual));
+      EXPECT_EQ(std::bit_cast<std::uint64_t>(measured.energy().dissipated_sliding),
+                std::bit_cast<std::uint64_t>(sim.energy().dissipated_sliding));
+    }
+    // Even: about 1 / threads each; a thread three times as fast holds more, to the parts'
+    // limit (12 % of the pairs for two threads).
+    const double even = 1.0 / threads;
+    EXPECT_NEAR(shares_taken[0].front(), even, 0.04);
+    EXPECT_GT(shares_taken[1].front(), even + 0.04);
+    EXPECT_LT(shares_taken[2].front(), even - 0.04);
+    EXPECT_GT(shares_taken[2].back(), even + 0.04);
+  }
+}
+
+TEST(Reproducibility, ThreadSharesAreOnePerThreadAndPositive) {
+  Scene s = flowing_bed_scene();
+  s.threads = 2;
+  for (const std::vector<double>& shares : {std::vector<double>{1.0}, std::vector<double>{1.0, 0.0},
+                                            std::vector<double>{1.0, std::nan("")}}) {
+    s.thread_shares = shares;
+    try {
+      Simulation sim(s);
+      ADD_FAILURE() << "accepted " << shares.size() << " shares";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("thread_shares"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(Reproducibility, RandomStartIsReproducibleFromTheSeed) {

@@ -70,6 +70,13 @@ struct Scene {
   // Outputs (grain_states) keep the start state's order.
   std::uint64_t sort_interval = 1000;
   unsigned threads = 1;
+  // Several threads: how the force rows are shared between them. Empty (the default): in
+  // proportion to each thread's measured speed (the host may run one CPU slower than the
+  // other for minutes), re-measured every 100 steps; else each thread's relative speed, fixed
+  // (one value per thread, > 0). The rows are cut into parts whose sums are made alike
+  // whichever thread does them, so the results do not depend on the split: the same bits for
+  // a given thread count, whatever these are.
+  std::vector<double> thread_shares;
 
   // What a run measures beyond the samples, and how it ends (stop = duration or until_steady):
   // observables::FlowObserver reads it.

@@ -121,6 +121,10 @@ class Simulation {
     double wait_end = 0;    // waiting for the last thread to finish its kicks
   };
   std::vector<ThreadPhaseTimes> thread_phase_times() const;
+  // The fraction of the neighbour list's pairs each thread's force rows hold now (Scene::
+  // thread_shares: the split follows the threads' measured speeds unless fixed there), for
+  // benchmarks; the results do not depend on it. One thread: {1}.
+  std::vector<double> thread_pair_shares() const;
 
   // The current state as a start state (positions, velocities, spins, diameters), in the
   // start state's order.

@@ -254,6 +254,15 @@ dem::Scene scene_from_case(const dem::v1::Case& c, const CaseLimits& limits) {
           Bound{s.neighbor_skin, true},
           "D; 0 for a fixed skin, else at most run.neighbor_skin = " + format_number(s.neighbor_skin));
   s.energy_audit = run.has_energy_audit() ? run.energy_audit() : true;
+  if (run.thread_shares_size() > 0) {
+    if (static_cast<unsigned>(run.thread_shares_size()) != s.threads)
+      throw CaseError("run.thread_shares", std::to_string(run.thread_shares_size()) + " values for run.threads = " +
+                                               std::to_string(s.threads) + "; give one per thread, or none");
+    for (int t = 0; t < run.thread_shares_size(); ++t)
+      check("run.thread_shares[" + std::to_string(t) + "]", "thread_shares", run.thread_shares(t), Bound{0, false},
+            {}, "a thread's relative speed");
+    s.thread_shares.assign(run.thread_shares().begin(), run.thread_shares().end());
+  }
 
   // Run control and observables (engine/include/dem/observables/config.hpp).
   observables::ObservablesConfig& obs = s.observables;
