@@ -13,6 +13,7 @@
 #include <span>
 #include <sstream>
 #include <type_traits>
+#include <utility>
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -244,6 +245,9 @@ struct Simulation::Impl {
   struct alignas(64) PhaseClock {  // a cache line per thread
     ThreadPhaseTimes times;
     std::chrono::steady_clock::time_point end;  // of the thread's kicks, in the last evaluation
+    // Of those kicks, the seconds waited for the sums the thread before carries (step()'s
+    // carry_blocks): counted as waiting (wait_end), not kicking.
+    double carry_wait = 0;
   };
   std::vector<PhaseClock> phase_clocks;  // per thread (thread_phase_times())
   // The last force evaluation (without barriers, counted from 1) a thread has published
@@ -347,16 +351,15 @@ struct Simulation::Impl {
     for (unsigned t = 0; t <= threads; ++t) rows[t] = part_rows[thread_parts[t]];
   }
 
-  // The split's balance. Each thread's seconds per listed pair in its rows and walls (the
-  // kicks are left out: a thread's kicks wait for the sums the thread before carries), measured
-  // over the evaluations since the last balance; the split gives each thread a share of the
-  // pairs in proportion to its speed, to the nearest part. Measured once kBalanceEvery
+  // The split's balance. Each thread's seconds per listed pair in its rows, walls and kicks
+  // (its waits left out), measured over the evaluations since the last balance; the split gives
+  // each thread a share of the pairs in proportion to its speed, to the nearest part. Measured once kBalanceEvery
   // evaluations have passed (thread 0, between evaluations, while the others wait: balance),
   // kept across list builds; fixed by Scene::thread_shares.
   static constexpr std::uint64_t kBalanceEvery = 100;
   std::vector<double> thread_shares;      // Scene::thread_shares, or empty
   std::vector<double> seconds_per_pair;   // per thread, the last measured (empty: none yet)
-  std::vector<double> busy_at_balance;    // per thread: its rows' and walls' seconds then
+  std::vector<double> busy_at_balance;    // per thread: its busy seconds then (balance)
   std::uint64_t balanced_at = 0;          // the evaluation (Impl::evaluations) of the last
   // The cuts of the pairs' shares: Scene::thread_shares, else in proportion to the threads'
   // measured speeds, else even.
@@ -384,7 +387,7 @@ struct Simulation::Impl {
     }
     return cuts;
   }
-  // Thread `t`'s rows' and walls' seconds so far (PhaseClock), per thread.
+  // busy_seconds(t): thread t's seconds so far in its rows, walls and kicks (PhaseClock).
   template <typename BusySeconds>
   void balance(std::span<const std::uint32_t> offsets, BusySeconds&& busy_seconds) {
     if (!thread_shares.empty() || threads < 2) return;
@@ -1148,7 +1151,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           times.wait_walls += seconds(walls_done, kicks_start);
           after_forces(t);
           clock.end = Clock::now();
-          times.kicks += seconds(kicks_start, clock.end);
+          const double carried = std::exchange(clock.carry_wait, 0.0);
+          times.kicks += seconds(kicks_start, clock.end) - carried, times.wait_end += carried;
           break;
         }
         // No barrier: thread t's grains are final once its walls and the spills onto them are.
@@ -1162,7 +1166,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
         times.wait_rows += waited, times.walls += seconds(rows_done, kicks_start) - waited;
         after_forces(t);
         clock.end = Clock::now();
-        times.kicks += seconds(kicks_start, clock.end);
+        const double carried = std::exchange(clock.carry_wait, 0.0);
+        times.kicks += seconds(kicks_start, clock.end) - carried, times.wait_end += carried;
         // Thread 0 ends the step (and may begin the next) once all have kicked; the others
         // wait for it, then read whether there is another evaluation, and which.
         if (t == 0) {
@@ -1175,7 +1180,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
             total_sums();
             m.balance(offsets, [&](unsigned u) {
               const ThreadPhaseTimes& times = m.phase_clocks[u].times;
-              return times.rows + times.walls;
+              return times.rows + times.walls + times.kicks;
             });
             another = next();
           } catch (...) {
@@ -1607,7 +1612,12 @@ void Simulation::step(std::uint64_t count) {
     Carried& out = carried[t];
     if (t > 0) {
       const Carried& in = carried[t - 1];
-      wait_for(in.kick_pass, kick_pass);
+      if (in.kick_pass.load(std::memory_order_acquire) != kick_pass) {
+        const auto from = std::chrono::steady_clock::now();
+        wait_for(in.kick_pass, kick_pass);
+        if (t < m.phase_clocks.size())
+          m.phase_clocks[t].carry_wait = std::chrono::duration<double>(std::chrono::steady_clock::now() - from).count();
+      }
       out.sums = in.sums;
     } else {
       out.sums = Partial{};

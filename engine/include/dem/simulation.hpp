@@ -118,7 +118,7 @@ class Simulation {
     double walls = 0;       // the spills onto its grains, then its grains' wall contacts
     double wait_walls = 0;  // waiting for every thread's walls (the forces final)
     double kicks = 0;       // the kicks and drift of its grains
-    double wait_end = 0;    // waiting for the last thread to finish its kicks
+    double wait_end = 0;    // waiting for the sums the thread before carries, then for the last kicks
   };
   std::vector<ThreadPhaseTimes> thread_phase_times() const;
   // The fraction of the neighbour list's pairs each thread's force rows hold now (Scene::
