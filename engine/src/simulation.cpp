@@ -228,12 +228,6 @@ struct Simulation::Impl {
           if (k >= from && k < to) grain(k);
         }
     }
-    void clear(int stride) {
-      for_touched(0, size, [&](std::uint32_t k) {
-        std::fill_n(values.data() + std::size_t{k} * stride, stride, 0.0);
-      });
-      std::fill(touched.begin(), touched.end(), 0);
-    }
   };
   struct alignas(64) Sums {  // one cache line each: no false sharing between threads
     double elastic = 0, springs = 0, tangential_damping = 0;
@@ -798,7 +792,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           start_loads<kAudit>(loads + std::size_t{i} * kStride, g.mass[i], gravity);
       // Every load holds its weight now, whether the kicks left them so or the loop above did.
       if constexpr (kMark) std::fill(touched + first / 8, touched + (end + 7) / 8, std::uint16_t{0});
-      spill.clear(kStride);
+      // (The spill is all zeros: the parts that added it cleared it, part_gather.)
     }
     Impl::Sums sums = run_from == 0 ? Impl::Sums{} : m.sums[part];
     Impl::Batch& b = *m.batches[t];
@@ -1044,7 +1038,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     std::uint16_t* const touched = marks();
     double waited = 0;
     for (unsigned u = 0; u < part; ++u) {
-      const Impl::Spill& s = m.spills[u];
+      Impl::Spill& s = m.spills[u];
       const std::uint32_t lo = std::max(first, s.begin);
       const std::uint32_t hi = std::min<std::uint32_t>(end, s.begin + s.size);
       if (lo >= hi) continue;
@@ -1056,12 +1050,16 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           waited += std::chrono::duration<double>(std::chrono::steady_clock::now() - from).count();
         }
       }
+      // Each value is set back to +0 once added, and its bits cleared (the part's range of the
+      // spill starts on a word of them: parts begin on the kicks' blocks), so the spill is all
+      // zeros for the next evaluation without a pass of its own.
       s.for_touched(lo - s.begin, hi - s.begin, [&](std::uint32_t k) {
         if (touched) touched[(s.begin + k) >> 3] = 1;
         double* const to = loads + (std::size_t{s.begin} + k) * kStride;
-        const double* const from = s.values.data() + std::size_t{k} * kStride;
-        for (int c = 0; c < kStride; ++c) to[c] += from[c];
+        double* const from = s.values.data() + std::size_t{k} * kStride;
+        for (int c = 0; c < kStride; ++c) to[c] += from[c], from[c] = 0.0;
       });
+      std::fill(s.touched.begin() + (lo - s.begin) / 64, s.touched.begin() + (hi - s.begin + 63) / 64, 0);
     }
     return waited;
   };
