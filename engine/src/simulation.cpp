@@ -265,6 +265,9 @@ struct Simulation::Impl {
   std::vector<std::uint32_t> part_rows;      // per part, and n last: its first row
   std::vector<unsigned> thread_parts;        // per thread, and the part count last: its first part
   std::vector<unsigned> even_cuts;           // per thread: its first part in the even split
+  // Per thread t > 0: the cuts (part_rows' indices [first, second)) made around its even cut,
+  // where its first part may be: a thread is never left without parts (and so unmeasured).
+  std::vector<std::pair<unsigned, unsigned>> cut_range;
   // Per part: its first row with a partner beyond the part (the next part's first row when
   // none). The part's rows from there run first, so that its spill is complete, and the next
   // part's thread may add it and kick, while the rest are done.
@@ -298,8 +301,10 @@ struct Simulation::Impl {
     };
     part_rows.assign(1, 0);
     even_cuts.assign(threads + 1, 0);
+    cut_range.assign(threads, {0, 0});
     for (unsigned t = 1; t < threads; ++t) {
       const double even = static_cast<double>(t) / threads, step = kPartStep / threads;
+      cut_range[t].first = static_cast<unsigned>(part_rows.size());
       for (int k = -kPartsEachSide; k <= kPartsEachSide; ++k) {
         const std::uint32_t row = cut_at(even + k * step);
         if (row > part_rows.back() && row < n) part_rows.push_back(row);
@@ -307,6 +312,7 @@ struct Simulation::Impl {
         if (k == 0) even_cuts[t] = row < n ? static_cast<unsigned>(part_rows.size() - 1)
                                 : std::numeric_limits<unsigned>::max();
       }
+      cut_range[t].second = static_cast<unsigned>(part_rows.size());  // one past its last
     }
     part_rows.push_back(static_cast<std::uint32_t>(n));
     const unsigned parts = static_cast<unsigned>(part_rows.size() - 1);
@@ -347,9 +353,9 @@ struct Simulation::Impl {
 
   // The split's balance. Each thread's seconds per listed pair in its rows, walls and kicks
   // (its waits left out), measured over the evaluations since the last balance; the split gives
-  // each thread a share of the pairs in proportion to its speed, to the nearest part. Measured once kBalanceEvery
-  // evaluations have passed (thread 0, between evaluations, while the others wait: balance),
-  // kept across list builds; fixed by Scene::thread_shares.
+  // each thread a share of the pairs in proportion to its speed, to the nearest cut within
+  // reach. Measured once kBalanceEvery evaluations have passed (thread 0, between evaluations,
+  // while the others wait: balance), kept across list builds; fixed by Scene::thread_shares.
   static constexpr std::uint64_t kBalanceEvery = 100;
   std::vector<double> thread_shares;      // Scene::thread_shares, or empty
   std::vector<double> seconds_per_pair;   // per thread, the last measured (empty: none yet)
@@ -374,8 +380,9 @@ struct Simulation::Impl {
     for (unsigned t = 1; t < threads; ++t) {
       before += speed[t - 1];
       const double target = pairs * before / total_speed;
-      unsigned best = cuts[t - 1];
-      for (unsigned b = cuts[t - 1]; b <= parts; ++b)
+      const auto [lo, hi] = cut_range[t];
+      unsigned best = std::max(even_cuts[t], cuts[t - 1]);
+      for (unsigned b = std::max(lo, cuts[t - 1]); b < hi; ++b)
         if (std::abs(offsets[part_rows[b]] - target) < std::abs(offsets[part_rows[best]] - target)) best = b;
       cuts[t] = best;
     }
@@ -773,11 +780,11 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   };
 
   // Part p's rows, on thread t, in two runs: first the rows that spill (Impl::spill_rows, the
-  // last of the part), then the others; runs [run_from, run_to) of them (a thread does its last
-  // part's first run before its other parts, and its second run after). The part's spill is
-  // complete after its first run: then, unless `spilled` is 0, it is published as that
-  // evaluation's (Impl::rows_done): the next parts' threads may add it and kick their grains,
-  // which none of the part's remaining rows reads.
+  // last of the part), then the others; runs [run_from, run_to) of them (a thread does the
+  // first runs of its parts that spill onto the next thread's grains before the rest). The
+  // part's spill is complete after its first run: then, unless `spilled` is 0, it is published
+  // as that evaluation's (Impl::rows_done): the next parts' threads may add it and kick their
+  // grains, which none of the part's remaining rows reads.
   // kMark: whether the evaluation marks the groups it adds to (Impl::mark_touched), in a copy
   // of its own: with a test per block, a dense bed, which never marks, lost about 1 %.
   auto body = [&]<bool kMark>(unsigned t, unsigned part, std::uint64_t spilled, int run_from, int run_to) {

@@ -309,8 +309,9 @@ TEST(Reproducibility, ThreeThreadsStepTheSameInOneCallAsOneStepACall) {
 // spills apart), so the split leaves every bit as it is. A bed of 1,536 grains (24 of the kicks'
 // blocks: the parts lie 6 % of the pairs apart around the even cut) sliding over the base at
 // 20 D per time unit under 50 g, its grains reordered every 250 steps, on two and three
-// threads: shares from one thread three times as fast as the other to the reverse. The
-// shares the runs took are checked apart, so the test cannot pass by splitting alike.
+// threads: shares from one thread twenty times as fast as the others to the reverse. The
+// shares the runs took are checked apart, so the test cannot pass by splitting alike; and no
+// thread is left without rows, however slow (it could not be measured again).
 TEST(Reproducibility, TheThreadsSplitLeavesTheBitsAsTheyAre) {
   constexpr int kSteps = 1200;
   Scene base = test::bed_scene(test::fcc_bed(6, 16, 4, 0.1, 5));
@@ -322,8 +323,8 @@ TEST(Reproducibility, TheThreadsSplitLeavesTheBitsAsTheyAre) {
     Scene s = base;
     s.threads = threads;
     std::vector<std::vector<double>> fixed = {std::vector<double>(threads, 1.0)};
-    fixed.push_back(fixed[0]), fixed.back().front() = 3;   // the first thread faster
-    fixed.push_back(fixed[0]), fixed.back().back() = 3;    // the last
+    fixed.push_back(fixed[0]), fixed.back().front() = 20;  // the first thread faster
+    fixed.push_back(fixed[0]), fixed.back().back() = 20;   // the last
     std::vector<std::vector<double>> shares_taken;
     Simulation measured(s);
     measured.step(kSteps);
@@ -340,9 +341,11 @@ TEST(Reproducibility, TheThreadsSplitLeavesTheBitsAsTheyAre) {
       EXPECT_EQ(std::bit_cast<std::uint64_t>(measured.energy().dissipated_sliding),
                 std::bit_cast<std::uint64_t>(sim.energy().dissipated_sliding));
     }
-    // Even: about 1 / threads each; a thread three times as fast holds more, to the parts'
-    // limit (12 % of the pairs for two threads).
+    // Even: about 1 / threads each; a thread twenty times as fast holds more, to the parts'
+    // limit (12 % of the pairs more for two threads), and the others at least half of even.
     const double even = 1.0 / threads;
+    for (const std::vector<double>& taken : shares_taken)
+      for (double share : taken) EXPECT_GT(share, 0.5 * even);
     EXPECT_NEAR(shares_taken[0].front(), even, 0.04);
     EXPECT_GT(shares_taken[1].front(), even + 0.04);
     EXPECT_LT(shares_taken[2].front(), even - 0.04);
