@@ -1117,8 +1117,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   };
 
   if (threads > 1) {
-    // Each grain's sum: its rows' and its own row's contributions, its walls, then the spills
-    // of earlier threads, in thread order, in both forms of the region below (the same bits
+    // Each grain's sum: its part's rows' and its own row's contributions, its walls, then the
+    // spills of earlier parts, in part order, in both forms of the region below (the same bits
     // whichever runs).
     std::uint64_t evaluation = after_every_thread ? 0 : ++m.evaluations;
     if (m.rows_done_parts != m.spills.size()) {
