@@ -8,7 +8,7 @@
     speed_peers.py table RUNS TITLE             the tables (medians, same-run ratios)
     speed_peers.py check LAMMPS_OUT LIGGGHTS_OUT   the two peers' <v_x>(t) and energies side by side
     speed_peers.py round-trips JSON...          the core round trips dem-bench measured around its
-                                                runs of several threads (the host's placement)
+                                                runs of several threads (the host's placement), and their split
 
 Reduced units: D = 1, m = 1, g = 1.
 """
@@ -159,19 +159,28 @@ def cmd_round_trips(a):
     # dem-bench's core_round_trip_ns: null for one thread. The host places the two CPUs near
     # each other (about 115 ns) or far apart (about 450 ns) and moves them within minutes:
     # two threads' ratios are read with the placement they ran in (docs/performance.md).
-    seen = []
+    # With them, the split of the list's pairs between the threads at the run's end
+    # (thread_pair_shares): it follows the threads' measured speeds.
+    seen, shares = [], []
     for path in a.json:
         with open(path) as f:
             d = json.load(f)
+        name = path.rsplit("/", 1)[-1].removesuffix(".json")
         rt = d.get("core_round_trip_ns")
         if rt:
-            seen.append((path.rsplit("/", 1)[-1].removesuffix(".json"), rt["before"], rt["after"]))
+            seen.append((name, rt["before"], rt["after"]))
+        split = d.get("thread_pair_shares") or []
+        if len(split) > 1:
+            shares.append((name, "/".join("%.2f" % x for x in split)))
     if not seen:
         return
     every = sorted(x for _, b, e in seen for x in (b, e))
     print("\ncore round trip between the two threads' CPUs (dem-bench, ns, before / after each run):"
           " median %.0f, %.0f-%.0f" % (statistics.median(every), every[0], every[-1]))
     print("  " + "  ".join("%s %.0f/%.0f" % x for x in seen))
+    if shares:
+        print("threads' split of the list's pairs at the end of each run (dem-bench, by their measured speeds):")
+        print("  " + "  ".join("%s %s" % x for x in shares))
 
 
 def read_out(path):

@@ -54,6 +54,8 @@ if [[ $codes == *lammps* ]]; then
 fi
 grep -E -q "^core round trip between the two threads' CPUs .*median $number" "$table" \
   || fail "the table does not give the two threads' core round trip"
+grep -A1 "^threads' split of the list's pairs at the end" "$table" | grep -E -q "dem_2_1 0\.[0-9]+/0\.[0-9]+" \
+  || fail "the table does not give the two threads' split of the pairs"
 grep -q "200 steps" "$table" || fail "the table does not give the steps"
 grep -q "peers' skin 0.1" "$table" || fail "the table does not give the peers' skin"
 if [[ $codes == *lammps* ]]; then
