@@ -96,6 +96,12 @@ std::string mutate(dem::v1::Case& c, std::mt19937_64& random) {
   }
   switch (field->cpp_type()) {
     case FD::CPPTYPE_DOUBLE: {
+      if (field->is_repeated()) {  // run.thread_shares: a few values, extreme or not
+        reflection->ClearField(message, field);
+        const int n = static_cast<int>(random() % 4);
+        for (int k = 0; k < n; ++k) reflection->AddDouble(message, field, kDoubles[random() % std::size(kDoubles)]);
+        return field->full_name() + " of " + std::to_string(n);
+      }
       const double v = kDoubles[random() % std::size(kDoubles)];
       reflection->SetDouble(message, field, v);
       return field->full_name() + " = " + std::to_string(v);
