@@ -197,6 +197,11 @@ int main(int argc, char** argv) {
     return kDataError;
   }
   if (threads > 0) scene.threads = threads;
+  if (!scene.thread_shares.empty() && scene.thread_shares.size() != scene.threads) {
+    std::cerr << "dem-bench: --threads " << scene.threads << ", but the case's run.thread_shares gives "
+              << scene.thread_shares.size() << " values: give as many threads, or a case without them\n";
+    return kUsage;
+  }
   if (dt > 0) scene.dt = dt;
 
   try {

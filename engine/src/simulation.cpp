@@ -350,6 +350,11 @@ struct Simulation::Impl {
     rows.resize(threads + 1);
     for (unsigned t = 0; t <= threads; ++t) rows[t] = part_rows[thread_parts[t]];
   }
+  // The listed pairs of thread t's rows (after a partition).
+  std::uint64_t thread_pairs(unsigned t) const {
+    const auto offsets = neighbors.offsets();
+    return offsets[rows[t + 1]] - offsets[rows[t]];
+  }
 
   // The split's balance. Each thread's seconds per listed pair in its rows, walls and kicks
   // (its waits left out), measured over the evaluations since the last balance; the split gives
@@ -390,7 +395,7 @@ struct Simulation::Impl {
   }
   // busy_seconds(t): thread t's seconds so far in its rows, walls and kicks (PhaseClock).
   template <typename BusySeconds>
-  void balance(std::span<const std::uint32_t> offsets, BusySeconds&& busy_seconds) {
+  void balance(BusySeconds&& busy_seconds) {
     if (!thread_shares.empty() || threads < 2) return;
     if (busy_at_balance.size() != threads) {
       busy_at_balance.assign(threads, 0.0);
@@ -403,13 +408,13 @@ struct Simulation::Impl {
     for (unsigned t = 0; t < threads; ++t) {
       const double busy = busy_seconds(t), spent = busy - busy_at_balance[t];
       busy_at_balance[t] = busy;
-      const double pairs = offsets[rows[t + 1]] - offsets[rows[t]];
+      const double pairs = static_cast<double>(thread_pairs(t));
       cost[t] = spent > 0 && pairs > 0 ? spent / pairs : 0;
     }
     balanced_at = evaluations;
     if (std::find(cost.begin(), cost.end(), 0.0) != cost.end()) return;  // a thread with no work
     seconds_per_pair = cost;
-    const std::vector<unsigned> cuts = cuts_for(offsets);
+    const std::vector<unsigned> cuts = cuts_for(neighbors.offsets());
     if (cuts != thread_parts) assign(cuts);
   }
 };
@@ -519,8 +524,7 @@ std::vector<double> Simulation::thread_pair_shares() const {
     shares[0] = 1;
     return shares;
   }
-  for (unsigned t = 0; t < m.threads; ++t)
-    shares[t] = static_cast<double>(offsets[m.rows[t + 1]] - offsets[m.rows[t]]) / offsets.back();
+  for (unsigned t = 0; t < m.threads; ++t) shares[t] = static_cast<double>(m.thread_pairs(t)) / offsets.back();
   return shares;
 }
 
@@ -1183,7 +1187,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           another = false;
           try {
             total_sums();
-            m.balance(offsets, [&](unsigned u) {
+            m.balance([&](unsigned u) {
               const ThreadPhaseTimes& times = m.phase_clocks[u].times;
               return times.rows + times.walls + times.kicks;
             });
