@@ -860,22 +860,23 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
       for (std::uint32_t k0 = offsets[from]; k0 < k_end; k0 += kBlock) {
         const std::uint32_t size = std::min(kBlock, k_end - k0);
         alignas(64) std::uint32_t pair[kBlock + 8];
-        alignas(64) double sep_x[kBlock + 8], sep_y[kBlock + 8], sep_z[kBlock + 8],
-            sep_r2[kBlock + 8];
         std::uint32_t count = 0;
+        // The test's separations (and squared distances) go where the normals and overlaps
+        // will be: four arrays fewer in the cache for a block. Its stores of whole vectors past
+        // the last contact fit the batch's arrays (ContactBatch::kLength).
+        static_assert(Impl::Batch::kLength >= kBlock + 8, "room for the contact test's last vector");
         for (std::uint32_t p0 = 0; p0 < size; p0 += 64)
           count += find_contacts<kGrainHistory>(
               pair_test, k0 + p0, std::min(64u, size - p0), pair + count, springs,
-              {sep_x + count, sep_y + count, sep_z + count, sep_r2 + count});
+              {b.nx + count, b.ny + count, b.nz + count, b.overlap + count});
         // The contacts' normals from the test's separations, in vector lanes (no loads but
         // these), and equal grains' overlaps; the distance waits in overlap for the radii of
         // unequal grains.
 #pragma omp simd
         for (std::uint32_t q = 0; q < count; ++q) {
-          const double dist = std::sqrt(sep_r2[q]);
+          const double dist = std::sqrt(b.overlap[q]);
           const double inv_dist = 1 / dist;
-          b.nx[q] = sep_x[q] * inv_dist, b.ny[q] = sep_y[q] * inv_dist,
-          b.nz[q] = sep_z[q] * inv_dist;
+          b.nx[q] = b.nx[q] * inv_dist, b.ny[q] = b.ny[q] * inv_dist, b.nz[q] = b.nz[q] * inv_dist;
           b.overlap[q] = monodisperse ? uniform_reach - dist : dist;
         }
         for (std::uint32_t q = 0; q < count; ++q) {

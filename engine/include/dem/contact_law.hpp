@@ -64,25 +64,30 @@ inline void contact_torque(double radius, double nx, double ny, double nz, doubl
 template <std::size_t kCapacity>
 struct ContactBatch {
   static constexpr std::size_t capacity = kCapacity;
+  // Each array a line longer than the batch: eight lanes of room past a full batch (the pair
+  // loop's contact test stores whole vectors into nx, ny, nz and overlap), and arrays of 256
+  // doubles 2 KB apart put one contact's values in the same few sets of a 48 KB, 12-way L1
+  // cache (1.014-1.018 on scene a with the next arrays a line over, docs/performance.md).
+  static constexpr std::size_t kLength = kCapacity + 8;
   // In: unit normal n from j (or the wall) to i; overlap delta > 0, D; relative velocity of
   // the contact points (velocity-Verlet half-step velocity), sqrt(gD).
-  alignas(64) double nx[kCapacity], ny[kCapacity], nz[kCapacity], overlap[kCapacity];
-  alignas(64) double vx[kCapacity], vy[kCapacity], vz[kCapacity];
+  alignas(64) double nx[kLength], ny[kLength], nz[kLength], overlap[kLength];
+  alignas(64) double vx[kLength], vy[kLength], vz[kLength];
   // In/out: the tangential spring xi of the history law, D (untouched by the viscous law).
-  alignas(64) double sx[kCapacity], sy[kCapacity], sz[kCapacity];
+  alignas(64) double sx[kLength], sy[kLength], sz[kLength];
   // In, only for per-contact coefficients (grains of different masses): see evaluate_contacts.
-  alignas(64) double k_n[kCapacity], gamma_n[kCapacity], k_t[kCapacity], gamma_t[kCapacity];
+  alignas(64) double k_n[kLength], gamma_n[kLength], k_t[kLength], gamma_t[kLength];
   // Out: signed normal force (> 0 repulsive) and its non-conservative part (the normal force
   // minus k_n delta: damping or clip), mg; the tangential force on i, mg.
-  alignas(64) double normal[kCapacity], normal_dissipative[kCapacity];
-  alignas(64) double tx[kCapacity], ty[kCapacity], tz[kCapacity];
+  alignas(64) double normal[kLength], normal_dissipative[kLength];
+  alignas(64) double tx[kLength], ty[kLength], tz[kLength];
   // Out: (1/2) k_n delta^2 + (1/2) k_t |xi|^2 after the step and its tangential part, mgD;
   // estimates of what the contact dissipated in the step (ContactDissipation), mgD.
-  alignas(64) double elastic[kCapacity], spring_energy[kCapacity];
-  alignas(64) double normal_damping[kCapacity], tangential_damping[kCapacity], sliding[kCapacity];
+  alignas(64) double elastic[kLength], spring_energy[kLength];
+  alignas(64) double normal_damping[kLength], tangential_damping[kLength], sliding[kLength];
   // Between the history law's two loops (evaluate_contacts): the tangential relative velocity
   // of the contact points, sqrt(gD), and the Coulomb cap mu |F_n|, mg.
-  alignas(64) double vtx[kCapacity], vty[kCapacity], vtz[kCapacity], cap[kCapacity];
+  alignas(64) double vtx[kLength], vty[kLength], vtz[kLength], cap[kLength];
 };
 
 // The law over contacts [0, count) of a batch. kFriction false: no tangential force, and the
@@ -97,7 +102,7 @@ struct ContactBatch {
 // does not pay for the stores of the others.
 template <TangentialLaw Law, bool kFriction, bool kPerContact = false, bool kAuditTerms = true,
           bool kOtherEstimates = true, std::size_t N>
-inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, double dt,
+[[gnu::always_inline]] inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, double dt,
                               std::size_t count, ContactBatch<N>& b) {
   // The history law with friction runs in two loops, the spring's rotation in the first and
   // the Coulomb cap in the second: each lane's chain of a division and a square root after
