@@ -99,11 +99,13 @@ struct ContactBatch {
 // the forces, the springs and the elastic energy: kAuditTerms, normal_dissipative,
 // spring_energy and tangential_damping (what the energy audit reads); kOtherEstimates,
 // normal_damping and sliding (what only evaluate_contact returns). A loop that reads one
-// does not pay for the stores of the others.
+// does not pay for the stores of the others. Always inlined into the pair and wall loops
+// (GCC 12's heuristics left it out of line after an unrelated change to the pair loop; 1.006
+// inlined, and bench/check_vector_code.py counts its lanes in the pair loop).
 template <TangentialLaw Law, bool kFriction, bool kPerContact = false, bool kAuditTerms = true,
           bool kOtherEstimates = true, std::size_t N>
-[[gnu::always_inline]] inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive, double dt,
-                              std::size_t count, ContactBatch<N>& b) {
+[[gnu::always_inline]] inline void evaluate_contacts(const PairCoefficients& c, bool clip_attractive,
+                                                     double dt, std::size_t count, ContactBatch<N>& b) {
   // The history law with friction runs in two loops, the spring's rotation in the first and
   // the Coulomb cap in the second: each lane's chain of a division and a square root after
   // another division and square root is long, and two shorter loops keep more contacts in
