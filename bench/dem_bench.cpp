@@ -19,6 +19,7 @@
 #include <sstream>
 #include <string>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 #include "dem/build_info.hpp"
@@ -73,6 +74,67 @@ double cpu_seconds() {
 double kinetic_energy_per_grain(const dem::Simulation& sim) {
   const dem::Sample s = sim.sample();
   return s.kinetic_energy / static_cast<double>(std::max<std::size_t>(1, sim.grain_count()));
+}
+
+// The host's share of the calling thread's core (the first thread's CPU), from two timings of
+// fixed arithmetic there, ns a step (median of five rounds, about 6 ms in all): `throughput`,
+// a step of twelve independent chains of vector multiplies and adds (more than the core's
+// floating-point pipes take at once); `latency`, a step of one chain of dependent scalar ones.
+// These hosts give the core's throughput to something else in phases that come and go within
+// a minute: then the first runs up to 1.25x slower and the second not at all, and this
+// engine's step, which is bound by its throughput, up to 1.5x slower, LAMMPS' about 1.1x
+// (docs/performance.md, twenty-fourth session). So each run is quoted with the phase it ran in.
+struct CoreProbe {
+  double throughput_ns = 0, latency_ns = 0;
+};
+CoreProbe core_probe() {
+  // Two-lane vectors: one register on every x86-64 level, so the same probe whatever the build.
+  typedef double Lanes2 __attribute__((vector_size(16)));
+  constexpr int kRounds = 5, kChains = 12;
+  constexpr long kThroughputSteps = 200000, kLatencySteps = 300000;
+  std::vector<double> throughput, latency;
+  double sink = 0;
+  // Keeps a value in a register and its arithmetic as written (no folding of the loop).
+  auto opaque = [](auto& v) {
+#if defined(__x86_64__)
+    asm volatile("" : "+x"(v));
+#elif defined(__aarch64__)
+    asm volatile("" : "+w"(v));
+#else
+    asm volatile("" : : "r"(&v) : "memory");
+#endif
+  };
+  for (int r = 0; r < kRounds; ++r) {
+    Lanes2 m = Lanes2{} + 0.9999999999, a = Lanes2{} + 1e-10;
+    opaque(m), opaque(a);
+    // The chains as separate values, each in a register of its own (an array would live in
+    // memory, and its stores and loads would set the pace).
+    auto chains = [&]<std::size_t... c>(std::index_sequence<c...>) {
+      Lanes2 chain[] = {(Lanes2{} + (1.0 + 1e-9 * c))...};
+      auto [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11] = chain;
+      const auto start = std::chrono::steady_clock::now();
+      for (long k = 0; k < kThroughputSteps; ++k) {
+        auto step = [&](Lanes2& v) { v = v * m + a, opaque(v); };
+        step(c0), step(c1), step(c2), step(c3), step(c4), step(c5);
+        step(c6), step(c7), step(c8), step(c9), step(c10), step(c11);
+      }
+      const double took = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - start).count();
+      sink += (c0 + c1 + c2 + c3 + c4 + c5 + c6 + c7 + c8 + c9 + c10 + c11)[0];
+      return took;
+    };
+    throughput.push_back(chains(std::make_index_sequence<kChains>{}) / kThroughputSteps);
+    double x = 1.0 + 1e-9 * r, xm = 0.9999999999, xa = 1e-10;
+    opaque(xm), opaque(xa);
+    const auto start = std::chrono::steady_clock::now();
+    for (long k = 0; k < kLatencySteps; ++k) x = x * xm + xa, opaque(x);
+    latency.push_back(std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - start).count() /
+                      kLatencySteps);
+    sink += x;
+  }
+  opaque(sink);
+  std::sort(throughput.begin(), throughput.end());
+  std::sort(latency.begin(), latency.end());
+  return {throughput[kRounds / 2], latency[kRounds / 2]};
 }
 
 // The round trip of a cache line between the engine's first two threads, ns (median of a few
@@ -247,6 +309,7 @@ int main(int argc, char** argv) {
     dem::Simulation sim(scene);
     if (warmup) sim.step(warmup);
     const double round_trip_before = core_round_trip_ns(scene.threads);
+    const CoreProbe probe_before = core_probe();
     const std::uint64_t rebuilds_before = sim.neighbor_rebuilds();
     const auto phases_before = sim.thread_phase_times();
     const auto t0 = std::chrono::steady_clock::now();
@@ -259,6 +322,14 @@ int main(int argc, char** argv) {
     // waiting, kicks, waiting for the end.
     std::vector<dem::Simulation::ThreadPhaseTimes> phases = sim.thread_phase_times();
     const double round_trip_after = core_round_trip_ns(scene.threads);
+    const CoreProbe probe_after = core_probe();
+    auto probe_json = [&] {
+      char out[160];
+      std::snprintf(out, sizeof out, "{\"throughput\": [%.4g, %.4g], \"latency\": [%.4g, %.4g]}",
+                    probe_before.throughput_ns, probe_after.throughput_ns, probe_before.latency_ns,
+                    probe_after.latency_ns);
+      return std::string(out);
+    };
     auto round_trip_json = [&] {
       if (round_trip_before <= 0) return std::string("null");
       char out[96];
@@ -324,14 +395,14 @@ int main(int argc, char** argv) {
           "\"contacts_per_grain\": %.6g, \"peak_rss_bytes\": %llu, \"state_bytes_per_grain\": "
           "%.6g, \"energy_audit\": %s, \"neighbor_skin_min\": %.6g, \"neighbor_skin_max\": %.6g, "
           "\"neighbor_skin_at_end\": %.6g, \"simd\": \"%s\", \"engine_instruction_set\": \"%s\", "
-          "\"omp_wait_policy\": \"%s\", \"core_round_trip_ns\": %s, "
+          "\"omp_wait_policy\": \"%s\", \"core_round_trip_ns\": %s, \"core_probe_ns\": %s, "
           "\"thread_phase_seconds\": %s, \"thread_pair_shares\": [%s], \"command\": \"%s\"}\n",
           throughput, static_cast<unsigned long long>(steps), sim.grain_count(), scene.threads,
           wall, cpu, static_cast<unsigned long long>(rebuilds), contacts_per_grain,
           static_cast<unsigned long long>(rss), static_cast<double>(state_bytes) / grains,
           scene.energy_audit ? "true" : "false", skin_min, scene.neighbor_skin, sim.neighbor_skin(),
           DEM_BENCH_SIMD, dem::instruction_set(),
-          wait_policy.c_str(), round_trip_json().c_str(), phases_json().c_str(),
+          wait_policy.c_str(), round_trip_json().c_str(), probe_json().c_str(), phases_json().c_str(),
           shares_text(", ").c_str(), json_escape(command).c_str());
     } else {
       std::printf("command:             %s\n", command.c_str());
@@ -341,6 +412,10 @@ int main(int argc, char** argv) {
       if (round_trip_before > 0)
         std::printf("core round trip:     %.0f ns before, %.0f ns after (threads 0 and 1; the host's placement)\n",
                     round_trip_before, round_trip_after);
+      std::printf("core probe:          throughput %.3g / %.3g ns, latency %.3g / %.3g ns (before / after: "
+                  "the first slower alone, the host shares the core)\n",
+                  probe_before.throughput_ns, probe_after.throughput_ns, probe_before.latency_ns,
+                  probe_after.latency_ns);
       std::printf("grains:              %zu\n", sim.grain_count());
       std::printf("threads:             %u\n", scene.threads);
       if (scene.threads > 1)

@@ -8,7 +8,8 @@
     speed_peers.py table RUNS TITLE             the tables (medians, same-run ratios)
     speed_peers.py check LAMMPS_OUT LIGGGHTS_OUT   the two peers' <v_x>(t) and energies side by side
     speed_peers.py round-trips JSON...          the core round trips dem-bench measured around its
-                                                runs of several threads (the host's placement), and their split
+                                                runs of several threads (the host's placement), and their split;
+                                                every run's core probe (the host's share of the core)
 
 Reduced units: D = 1, m = 1, g = 1.
 """
@@ -161,7 +162,10 @@ def cmd_round_trips(a):
     # two threads' ratios are read with the placement they ran in (docs/performance.md).
     # With them, the split of the list's pairs between the threads at the run's end
     # (thread_pair_shares): it follows the threads' measured speeds.
-    seen, shares = [], []
+    # And every run's core probe (core_probe_ns, throughput): the host takes a share of the
+    # core's throughput in phases that come and go within a minute, and this engine's rates
+    # follow it (docs/performance.md, twenty-fourth session).
+    seen, shares, probes = [], [], []
     for path in a.json:
         with open(path) as f:
             d = json.load(f)
@@ -172,6 +176,15 @@ def cmd_round_trips(a):
         split = d.get("thread_pair_shares") or []
         if len(split) > 1:
             shares.append((name, "/".join("%.2f" % x for x in split)))
+        probe = (d.get("core_probe_ns") or {}).get("throughput")
+        if probe:
+            probes.append((name, probe[0], probe[1]))
+    if probes:
+        every = sorted(x for _, b, e in probes for x in (b, e))
+        print("\ncore probe of the first thread's CPU (dem-bench, throughput, ns, before / after each run;"
+              " higher: the host shares the core): median %.2f, %.2f-%.2f"
+              % (statistics.median(every), every[0], every[-1]))
+        print("  " + "  ".join("%s %.2f/%.2f" % x for x in probes))
     if not seen:
         return
     every = sorted(x for _, b, e in seen for x in (b, e))

@@ -30,6 +30,11 @@ assert len(shares) == threads and all(0 <= x <= 1 for x in shares) and abs(sum(s
 totals = [sum(p[k] for k in keys) for p in phases]
 wall = d["wall_seconds"]
 rt = d["core_round_trip_ns"]
+# The core probe before and after the timed steps: the time of a step of fixed arithmetic,
+# throughput-bound and latency-bound, a nanosecond or a few (never zero, negative or unbounded).
+probe = d["core_probe_ns"]
+assert sorted(probe) == ["latency", "throughput"], probe
+assert all(len(probe[k]) == 2 and all(0 < x < 1e6 for x in probe[k]) for k in probe), probe
 if threads == 1:
     assert rt is None, rt
     assert totals == [0], phases

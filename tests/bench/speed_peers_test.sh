@@ -52,6 +52,8 @@ if [[ $codes == *lammps* ]]; then
   need "lammps 2 / lammps 1 rank +median"
   need "lammps 2 / lammps 1 rank on the slower CPU +median"
 fi
+grep -E -A1 "^core probe of the first thread's CPU .*median $number" "$table" | grep -E -q "dem_1_1 $number/$number" \
+  || fail "the table does not give each run's core probe"
 grep -E -q "^core round trip between the two threads' CPUs .*median $number" "$table" \
   || fail "the table does not give the two threads' core round trip"
 grep -A1 "^threads' split of the list's pairs at the end" "$table" | grep -E -q "dem_2_1 0\.[0-9]+/0\.[0-9]+" \
