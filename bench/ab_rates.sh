@@ -10,9 +10,10 @@
 #
 # prints one line per round (A's rate, B's rate, B/A; with several threads also each run's
 # core round trip before/after, ns: the host's placement of the CPUs, which two threads' rates
-# follow) and then "median B/A ... min ... max".
+# follow; then each run's core probe, throughput before/after, ns: the host's share of the
+# core) and then "median B/A ... min ... max".
 set -euo pipefail
-usage() { sed -n '2,13p' "$0" >&2; exit 64; }
+usage() { sed -n '2,14p' "$0" >&2; exit 64; }
 state="" steps=2000 rounds=8 cpu=0 threads=1
 while [[ $# -gt 0 && $1 == --* ]]; do
   case $1 in
@@ -38,25 +39,28 @@ out=$(mktemp)
 trap 'rm -f "$out"' EXIT
 # dem-bench's JSON goes to a file first: an interpreter started beside a two-thread run takes
 # a CPU from one of its threads (docs/performance.md, eighteenth session).
-# rate BUILD CASE: "RATE ROUND_TRIP" (ROUND_TRIP before/after in ns, or - for one thread or a
-# dem-bench that does not measure it).
+# rate BUILD CASE: "RATE ROUND_TRIP PROBE" (ROUND_TRIP before/after in ns, or - for one thread
+# or a dem-bench that does not measure it; PROBE the core probe's throughput before/after, ns,
+# or -: the host's share of the core, which the rates follow, docs/performance.md).
 rate() {
   taskset -c "$cpu" "$1/bench/dem-bench" "$2" --positions "$state" --steps "$steps" --threads "$threads" --json > "$out"
   /usr/bin/python3 -c '
 import json, sys
 d = json.load(open(sys.argv[2]))
 rt = d.get("core_round_trip_ns")
-print(d["grains"] * d["steps"] / d[sys.argv[1]], "%.0f/%.0f" % (rt["before"], rt["after"]) if rt else "-")
+probe = (d.get("core_probe_ns") or {}).get("throughput")
+print(d["grains"] * d["steps"] / d[sys.argv[1]], "%.0f/%.0f" % (rt["before"], rt["after"]) if rt else "-",
+      "%.2f/%.2f" % tuple(probe) if probe else "-")
 ' "$seconds" "$out"
 }
 ratios=()
 for r in $(seq "$rounds"); do
-  read -r a a_trip <<< "$(rate "$a_build" "$a_case")"
-  read -r b b_trip <<< "$(rate "$b_build" "$b_case")"
+  read -r a a_trip a_probe <<< "$(rate "$a_build" "$a_case")"
+  read -r b b_trip b_probe <<< "$(rate "$b_build" "$b_case")"
   ratio=$(/usr/bin/python3 -c "print(round($b / $a, 4))")
   trips=""
   [[ $threads == 1 ]] || trips=" round trips A $a_trip B $b_trip ns"
-  printf 'round %d A %.4g B %.4g B/A %s%s\n' "$r" "$a" "$b" "$ratio" "$trips"
+  printf 'round %d A %.4g B %.4g B/A %s%s probe A %s B %s ns\n' "$r" "$a" "$b" "$ratio" "$trips" "$a_probe" "$b_probe"
   ratios+=("$ratio")
 done
 /usr/bin/python3 -c '
