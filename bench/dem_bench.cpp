@@ -76,6 +76,13 @@ double kinetic_energy_per_grain(const dem::Simulation& sim) {
   return s.kinetic_energy / static_cast<double>(std::max<std::size_t>(1, sim.grain_count()));
 }
 
+// The middle of a few timings (the upper one of an even count): one slow round, the host's
+// doing, does not move it.
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
 // The host's share of the calling thread's core (the first thread's CPU), from two timings of
 // fixed arithmetic there, ns a step (median of five rounds, about 6 ms in all): `throughput`,
 // a step of twelve independent chains of vector multiplies and adds (more than the core's
@@ -132,9 +139,7 @@ CoreProbe core_probe() {
     sink += x;
   }
   opaque(sink);
-  std::sort(throughput.begin(), throughput.end());
-  std::sort(latency.begin(), latency.end());
-  return {throughput[kRounds / 2], latency[kRounds / 2]};
+  return {median(throughput), median(latency)};
 }
 
 // The round trip of a cache line between the engine's first two threads, ns (median of a few
@@ -183,9 +188,7 @@ double core_round_trip_ns(unsigned threads) {
       if (serves) ball.store(0, std::memory_order_relaxed);
     }
   }
-  if (rounds.empty()) return 0;
-  std::sort(rounds.begin(), rounds.end());
-  return rounds[rounds.size() / 2];
+  return rounds.empty() ? 0 : median(rounds);
 #else
   (void)threads;
   return 0;
@@ -412,8 +415,8 @@ int main(int argc, char** argv) {
       if (round_trip_before > 0)
         std::printf("core round trip:     %.0f ns before, %.0f ns after (threads 0 and 1; the host's placement)\n",
                     round_trip_before, round_trip_after);
-      std::printf("core probe:          throughput %.3g / %.3g ns, latency %.3g / %.3g ns (before / after: "
-                  "the first slower alone, the host shares the core)\n",
+      std::printf("core probe:          throughput %.3g / %.3g ns, latency %.3g / %.3g ns (before / after; "
+                  "throughput slower, latency not: the host shares the core)\n",
                   probe_before.throughput_ns, probe_after.throughput_ns, probe_before.latency_ns,
                   probe_after.latency_ns);
       std::printf("grains:              %zu\n", sim.grain_count());

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # bench/ab_rates.sh, the same-run comparison of two builds: with one build on both sides it
 # must print a line per round with both rates and their ratio (on two threads, then both runs'
-# core round trips; then both runs' core probes), and a median line whose value lies between the rounds' extremes, on one
-# thread and (with two CPUs) on two; a build without dem-bench must be refused (exit 66) naming
-# the path, a thread count of 0 and two threads on one CPU refused (64). Rates of a tiny case on a shared host are noise: no ratio is asserted.
+# core round trips; then both runs' core probes), and a median line whose value lies between
+# the rounds' extremes, on one thread and (with two CPUs) on two; a build without dem-bench must
+# be refused (exit 66) naming the path, a thread count of 0 and two threads on one CPU refused
+# (64). Rates of a tiny case on a shared host are noise: no ratio is asserted.
 set -euo pipefail
 script=$1 build=$2 case=$3 state=$4
 check_form() {  # ab_rates.sh's output, THREADS
