@@ -1319,6 +1319,32 @@ void Simulation::step(std::uint64_t count) {
   std::vector<double> block_sums(blocks * kBlockSums, 0.0);
   // Spins change only through tangential forces: a frictionless scene never touches them.
   const bool rotation = scene_.grain_grain.has_friction() || scene_.grain_wall.has_friction();
+  // The translation along x (D) from which a drifting pass measures each grain's displacement
+  // since the list was built (Partial::reference2_max): where the middle of the grains' x
+  // displacements will be after the pass's drift, extrapolated from where the last drifting pass
+  // left it (`middle`: 0 after a build) as the list's age grows, since a flow moves on at the
+  // same pace (a translation's reference is then exact; the last pass's middle alone lagged a
+  // step of the flow behind: scene c's 0.006 D of its 0.1). A function of the positions, the
+  // build's positions and the step the list was built at, so the same whether the steps come
+  // in one call or several, or after a resume, which saves all three.
+  auto middle_of_positions = [&] {
+    if (n == 0 || m.neighbors.builds() == 0) return 0.0;
+    const auto x_built = m.neighbors.x_at_build();
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double dx = nearest_image(g.x[i] - x_built[i], length);
+      lo = std::min(lo, dx), hi = std::max(hi, dx);
+    }
+    const double at = 0.5 * (lo + hi);
+    return std::isfinite(at) ? at : 0.0;
+  };
+  double middle = middle_of_positions(), reference = 0;
+  // Before a pass that drifts, as the kicks after the force evaluation of step_ (the list's
+  // age-th drift, counted from 1) or the pass that opens a call.
+  auto set_reference = [&] {
+    const std::uint64_t age = step_ - m.built_at_step + 1;
+    reference = age >= 2 ? middle * static_cast<double>(age) / static_cast<double>(age - 1) : 0.0;
+  };
   struct alignas(64) Partial {
     double normal_work[2] = {0, 0}, tangential_work[2] = {0, 0};  // of each half kick
     // (the works and momenta are totals of block_sums, made once every block is done)
@@ -1333,6 +1359,10 @@ void Simulation::step(std::uint64_t count) {
     // can grow before the next force evaluation (cannot_stop below). Tracked only for several
     // threads.
     double speed2_max = 0;
+    // The largest squared displacement of a grain from its build position moved by
+    // `reference` along x, D^2 (each grain's own, where dx_min, dx_max and dyz2_max bound it
+    // from the extremes of different grains); +inf from a pass that does not drift.
+    double reference2_max = std::numeric_limits<double>::infinity();
   };
   std::vector<Partial> partial(threads);
   // The blocks' sums in block order, carried from thread to thread after the kicks: thread t
@@ -1415,7 +1445,8 @@ void Simulation::step(std::uint64_t count) {
     int escaped = 0;
     // What the pass reduces over all grains, lane by lane (lane q mod 8 for the grains past
     // the last eight of a block), then over the lanes.
-    Lanes8 checks{}, dx_mins = splat<Lanes8>(dx_min), dx_maxs = splat<Lanes8>(dx_max), dyz2_maxs{};
+    Lanes8 checks{}, dx_mins = splat<Lanes8>(dx_min), dx_maxs = splat<Lanes8>(dx_max), dyz2_maxs{}, reference2_maxs{};
+    const double reference_x = reference;
     [[maybe_unused]] Lanes8 speed2_maxs{};
     Mask8 outside{};
     for (std::size_t b0 = first; b0 < end; b0 += kBlock) {
@@ -1520,11 +1551,13 @@ void Simulation::step(std::uint64_t count) {
             const T dx = nearest_image(xn - load_as<T>(x_built + i), period);
             const T dy = yn - load_as<T>(y_built + i), dz = zn - load_as<T>(z_built + i);
             const T dyz2 = dy * dy + dz * dz;
+            const T dr = dx - splat<T>(reference_x), reference2 = dr * dr + dyz2;
             [[maybe_unused]] const T speed2 = kSpeed ? ux * ux + uy * uy + uz * uz : T{};
             if constexpr (kIsLanes<T>) {
               outside = outside | ~inside;
               dx_mins = select(dx < dx_mins, dx, dx_mins), dx_maxs = select(dx_maxs < dx, dx, dx_maxs);
               dyz2_maxs = select(dyz2_maxs < dyz2, dyz2, dyz2_maxs);
+              reference2_maxs = select(reference2_maxs < reference2, reference2, reference2_maxs);
               // Written so that a NaN speed is kept.
               if constexpr (kSpeed) speed2_maxs = select(!(speed2 <= speed2_maxs), speed2, speed2_maxs);
             } else {
@@ -1532,6 +1565,7 @@ void Simulation::step(std::uint64_t count) {
               if (!inside) outside[l] = -1;
               dx_mins[l] = std::min(dx_mins[l], dx), dx_maxs[l] = std::max(dx_maxs[l], dx);
               dyz2_maxs[l] = std::max(dyz2_maxs[l], dyz2);
+              reference2_maxs[l] = std::max(reference2_maxs[l], reference2);
               if constexpr (kSpeed)
                 if (!(speed2 <= speed2_maxs[l])) speed2_maxs[l] = speed2;
             }
@@ -1561,15 +1595,16 @@ void Simulation::step(std::uint64_t count) {
       if constexpr (kDrift)
         out[kMomentumX] = mx.total(), out[kMomentumY] = my.total(), out[kMomentumZ] = mz.total();
     }
-    double speed2_max = 0;
+    double speed2_max = 0, reference2_max = kDrift ? 0.0 : std::numeric_limits<double>::infinity();
     for (int l = 0; l < 8; ++l) {
+      reference2_max = std::max(reference2_max, reference2_maxs[l]);
       check += checks[l];
       dx_min = std::min(dx_min, dx_mins[l]), dx_max = std::max(dx_max, dx_maxs[l]);
       dyz2_max = std::max(dyz2_max, dyz2_maxs[l]);
       escaped |= outside[l] != 0;
       if (!(speed2_maxs[l] <= speed2_max)) speed2_max = speed2_maxs[l];
     }
-    p = Partial{{0, 0}, {0, 0}, check, 0, 0, 0, dx_min, dx_max, dyz2_max, escaped, speed2_max};
+    p = Partial{{0, 0}, {0, 0}, check, 0, 0, 0, dx_min, dx_max, dyz2_max, escaped, speed2_max, reference2_max};
   };
   // One thread's blocks of a pass, with the kernel the scene needs.
   const bool audit = scene_.energy_audit;
@@ -1641,7 +1676,9 @@ void Simulation::step(std::uint64_t count) {
   // The totals of a pass once every thread has done its blocks: `total` holds the blocks' sums
   // (all of them added in block order), the threads' partials are reduced here.
   auto finish = [&]<int kKicks, bool kDrift>(Partial total) {
+    total.reference2_max = kDrift ? 0.0 : std::numeric_limits<double>::infinity();
     for (const Partial& p : partial) {
+      total.reference2_max = std::max(total.reference2_max, p.reference2_max);
       if (!(p.speed2_max <= total.speed2_max)) total.speed2_max = p.speed2_max;
       total.check += p.check;
       total.dx_min = std::min(total.dx_min, p.dx_min), total.dx_max = std::max(total.dx_max, p.dx_max);
@@ -1717,7 +1754,14 @@ void Simulation::step(std::uint64_t count) {
   if (count == 0) return;
   const double min_radius = n ? *std::min_element(g.radius.begin(), g.radius.end()) : 1.0;  // D
   // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
+  set_reference();
   Partial moved = pass.template operator()<1, true>();
+  // The middle a drifting pass leaves (as middle_of_positions would find it after it).
+  auto middle_after = [](const Partial& p) {
+    const double at = 0.5 * (p.dx_min + p.dx_max);
+    return std::isfinite(at) ? at : 0.0;
+  };
+  middle = middle_after(moved);
   m.loads_are_weights = true;
   double rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
   // The next list's skin (Scene::neighbor_skin_min), from how far grains have moved over the
@@ -1745,6 +1789,7 @@ void Simulation::step(std::uint64_t count) {
     m.neighbors.set_skin(next_skin(moved2));
     m.neighbors.build(g);
     m.built_at_step = step_;
+    middle = 0;  // every grain at its build position
     rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
   };
   // The step being taken (0 to count - 1) and what its force evaluation's kicks read: set on
@@ -1773,7 +1818,13 @@ void Simulation::step(std::uint64_t count) {
   };
   auto sorts_now = [&] { return scene_.sort_interval > 0 && step_ % scene_.sort_interval == 0; };
   auto needs_list = [&] {
-    return sorts_now() || moved2() > rebuild_distance2 || m.neighbors.builds() == 0;
+    // Either bound holds the list (each is a grain's largest displacement from where one common
+    // translation took it): the one from each grain's own displacement holds it longer where
+    // the grains with the extreme x displacements are not those that moved most across
+    // (scene c's fast flow: 0.86 of the other at its builds; docs/performance.md, twenty-fifth
+    // session). moved2 alone sets the next skin (next_skin), as it was tuned.
+    return sorts_now() || std::min(moved2(), moved.reference2_max) > rebuild_distance2 ||
+           m.neighbors.builds() == 0;
   };
   auto renew_list = [&] {
     if (sorts_now()) {
@@ -1797,6 +1848,7 @@ void Simulation::step(std::uint64_t count) {
   // cover the rounding of the overlaps' fractions; a NaN speed fails the test.)
   auto prepare_forces = [&] {
     last = s + 1 == count;
+    set_reference();
     const double overlap_growth = dt * std::sqrt(moved.speed2_max) / min_radius;
     cannot_stop = threads > 1 && dt <= m.dt_limit_grain && dt <= m.dt_limit_wall &&
                   (m.deepest_overlap + overlap_growth) * (1 + 1e-9) + 1e-12 <= scene_.max_overlap_fraction;
@@ -1834,6 +1886,7 @@ void Simulation::step(std::uint64_t count) {
       moved = last ? pass.template operator()<1, false>() : pass.template operator()<2, true>();
     else
       moved = last ? carried_totals.template operator()<1, false>() : carried_totals.template operator()<2, true>();
+    if (!last) middle = middle_after(moved);
     m.loads_are_weights = !last;  // the kicks of a pass that drifts left the weights
     if (!std::isfinite(moved.check)) report_escape();
   };

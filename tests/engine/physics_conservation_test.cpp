@@ -10,6 +10,7 @@
 #include <cstring>
 #include <random>
 #include <stdexcept>
+#include <vector>
 
 #include "dem/materials.hpp"
 #include "dem/simulation.hpp"
@@ -523,6 +524,73 @@ TEST(NeighbourList, BlockTranslationAlongThePeriodNeedsNoRebuild) {
   test::report("neighbour_list_builds", static_cast<double>(sim.neighbor_rebuilds()));
   EXPECT_EQ(sim.neighbor_rebuilds(), 1u);
   EXPECT_NEAR(sim.sample().mean_velocity.x(), 3.0, 1e-12);
+}
+
+TEST(NeighbourList, EachGrainsOwnDisplacementHoldsTheList) {
+  // A block of grains 3 D apart moving along x at 3 sqrt(gD), one grain 0.7 faster, one 0.7
+  // slower and one drifting across (y) at 0.7: none touches another over these steps, and every
+  // grain stays within 0.7 t of where the block's translation took it. So the list holds while
+  // 0.7 k dt <= skin / 2 = 0.1, k the steps since the build: a build every ceil(0.1 / 0.7e-4) =
+  // 1429 steps. A bound that takes the x spread's half (0.7 t, the fast and slow grains) and the
+  // largest y-z displacement (0.7 t, the drifting one) from different grains, sqrt(2) 0.7 t,
+  // would build every ceil(0.1 / (sqrt(2) 0.7e-4)) = 1011 steps.
+  Scene s = test::empty_scene(30, 20);
+  s.dt = 1e-4;
+  s.neighbor_skin = 0.2;
+  s.neighbor_skin_min = 0;  // a fixed skin
+  s.sort_interval = 0;      // the rebuild test alone
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 4; ++j)
+      for (int k = 0; k < 2; ++k) s.initial_grains.push_back(test::grain(Vec3(2 + 3 * i, 2 + 3 * j, 2 + 3 * k), Vec3(3, 0, 0)));
+  s.initial_grains[0].velocity = Vec3(3.7, 0, 0);
+  s.initial_grains[1].velocity = Vec3(2.3, 0, 0);
+  s.initial_grains[2].velocity = Vec3(3, 0.7, 0);
+  for (const unsigned threads : {1u, 2u}) {
+    s.threads = threads;
+    Simulation sim(s);
+    std::vector<std::uint64_t> built_at;
+    for (int k = 0; k < 6000; ++k) {
+      const std::uint64_t before = sim.neighbor_rebuilds();
+      sim.step(1);
+      if (sim.neighbor_rebuilds() != before) built_at.push_back(sim.step_count());
+    }
+    ASSERT_GE(built_at.size(), 4u) << threads << " thread(s)";
+    for (std::size_t b = 2; b < built_at.size(); ++b)
+      EXPECT_EQ(built_at[b] - built_at[b - 1], 1429u) << threads << " thread(s), build " << b;
+    EXPECT_EQ(sim.contact_count(), 0u);
+  }
+}
+
+TEST(NeighbourList, AFastGasMissesNoContactBetweenBuilds) {
+  // The elastic gas moving through the periodic seam at 30 sqrt(gD), its random velocities
+  // four times theirs (up to 6.9 sqrt(gD) apart): a list built every few dozen steps. At every step the contacts the
+  // engine counted are those of all pairs closer than a diameter (brute force over all pairs,
+  // nearest image in x), on one thread and two.
+  for (const unsigned threads : {1u, 2u}) {
+    Scene s = elastic_gas(kPi * std::sqrt(0.5 / 2e5) / 20);
+    for (GrainInit& g : s.initial_grains) g.velocity = 4 * g.velocity + Vec3(30, 0, 0);
+    s.threads = threads;
+    s.neighbor_skin_min = 0;  // a fixed skin: builds every few dozen steps
+    Simulation sim(s);
+    const GrainArrays& g = sim.grains();
+    std::uint64_t contacts = 0;
+    for (int k = 0; k < 3000; ++k) {
+      sim.step(1);
+      std::size_t touching = 0;
+      for (std::size_t i = 0; i < g.size(); ++i)
+        for (std::size_t j = i + 1; j < g.size(); ++j) {
+          double dx = g.x[i] - g.x[j];
+          dx -= s.length * std::round(dx / s.length);
+          const double dy = g.y[i] - g.y[j], dz = g.z[i] - g.z[j];
+          touching += dx * dx + dy * dy + dz * dz < 1.0;
+        }
+      ASSERT_EQ(sim.contact_count(), touching) << threads << " thread(s), step " << sim.step_count();
+      contacts += touching;
+    }
+    test::report("fast_gas_list_builds", static_cast<double>(sim.neighbor_rebuilds()));
+    EXPECT_GT(contacts, 500u) << threads << " thread(s)";
+    EXPECT_GT(sim.neighbor_rebuilds(), 30u) << threads << " thread(s)";
+  }
 }
 
 // ---- Energy audit of a dense flowing case -------------------------------------------------
