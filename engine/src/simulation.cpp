@@ -1445,7 +1445,8 @@ void Simulation::step(std::uint64_t count) {
     int escaped = 0;
     // What the pass reduces over all grains, lane by lane (lane q mod 8 for the grains past
     // the last eight of a block), then over the lanes.
-    Lanes8 checks{}, dx_mins = splat<Lanes8>(dx_min), dx_maxs = splat<Lanes8>(dx_max), dyz2_maxs{}, reference2_maxs{};
+    Lanes8 checks{}, dx_mins = splat<Lanes8>(dx_min), dx_maxs = splat<Lanes8>(dx_max), dyz2_maxs{};
+    Lanes8 reference2_maxs{};
     const double reference_x = reference;
     [[maybe_unused]] Lanes8 speed2_maxs{};
     Mask8 outside{};

@@ -541,7 +541,8 @@ TEST(NeighbourList, EachGrainsOwnDisplacementHoldsTheList) {
   s.sort_interval = 0;      // the rebuild test alone
   for (int i = 0; i < 5; ++i)
     for (int j = 0; j < 4; ++j)
-      for (int k = 0; k < 2; ++k) s.initial_grains.push_back(test::grain(Vec3(2 + 3 * i, 2 + 3 * j, 2 + 3 * k), Vec3(3, 0, 0)));
+      for (int k = 0; k < 2; ++k)
+        s.initial_grains.push_back(test::grain(Vec3(2 + 3 * i, 2 + 3 * j, 2 + 3 * k), Vec3(3, 0, 0)));
   s.initial_grains[0].velocity = Vec3(3.7, 0, 0);
   s.initial_grains[1].velocity = Vec3(2.3, 0, 0);
   s.initial_grains[2].velocity = Vec3(3, 0.7, 0);
@@ -563,9 +564,9 @@ TEST(NeighbourList, EachGrainsOwnDisplacementHoldsTheList) {
 
 TEST(NeighbourList, AFastGasMissesNoContactBetweenBuilds) {
   // The elastic gas moving through the periodic seam at 30 sqrt(gD), its random velocities
-  // four times theirs (up to 6.9 sqrt(gD) apart): a list built every few dozen steps. At every step the contacts the
-  // engine counted are those of all pairs closer than a diameter (brute force over all pairs,
-  // nearest image in x), on one thread and two.
+  // four times theirs (speeds up to 6.9 sqrt(gD) about the flow): a list built every few dozen
+  // steps. At every step the contacts the engine counted are those of all pairs closer than a
+  // diameter (brute force over all pairs, nearest image in x), on one thread and two.
   for (const unsigned threads : {1u, 2u}) {
     Scene s = elastic_gas(kPi * std::sqrt(0.5 / 2e5) / 20);
     for (GrainInit& g : s.initial_grains) g.velocity = 4 * g.velocity + Vec3(30, 0, 0);
