@@ -1327,6 +1327,10 @@ void Simulation::step(std::uint64_t count) {
   // step of the flow behind: scene c's 0.006 D of its 0.1). A function of the positions, the
   // build's positions and the step the list was built at, so the same whether the steps come
   // in one call or several, or after a resume, which saves all three.
+  auto middle_of = [](double dx_min, double dx_max) {
+    const double at = 0.5 * (dx_min + dx_max);
+    return std::isfinite(at) ? at : 0.0;  // no grains, or no drift
+  };
   auto middle_of_positions = [&] {
     if (n == 0 || m.neighbors.builds() == 0) return 0.0;
     const auto x_built = m.neighbors.x_at_build();
@@ -1335,12 +1339,12 @@ void Simulation::step(std::uint64_t count) {
       const double dx = nearest_image(g.x[i] - x_built[i], length);
       lo = std::min(lo, dx), hi = std::max(hi, dx);
     }
-    const double at = 0.5 * (lo + hi);
-    return std::isfinite(at) ? at : 0.0;
+    return middle_of(lo, hi);
   };
-  double middle = middle_of_positions(), reference = 0;
+  double middle = 0, reference = 0;
   // Before a pass that drifts, as the kicks after the force evaluation of step_ (the list's
-  // age-th drift, counted from 1) or the pass that opens a call.
+  // age-th drift, counted from 1) or the pass that opens a call. The first drift after a build
+  // starts from the build's positions: reference 0, whatever middle held.
   auto set_reference = [&] {
     const std::uint64_t age = step_ - m.built_at_step + 1;
     reference = age >= 2 ? middle * static_cast<double>(age) / static_cast<double>(age - 1) : 0.0;
@@ -1755,14 +1759,11 @@ void Simulation::step(std::uint64_t count) {
   if (count == 0) return;
   const double min_radius = n ? *std::min_element(g.radius.begin(), g.radius.end()) : 1.0;  // D
   // Half kick and drift. Velocity-dependent forces below see these half-step velocities.
+  middle = middle_of_positions();
   set_reference();
   Partial moved = pass.template operator()<1, true>();
   // The middle a drifting pass leaves (as middle_of_positions would find it after it).
-  auto middle_after = [](const Partial& p) {
-    const double at = 0.5 * (p.dx_min + p.dx_max);
-    return std::isfinite(at) ? at : 0.0;
-  };
-  middle = middle_after(moved);
+  middle = middle_of(moved.dx_min, moved.dx_max);
   m.loads_are_weights = true;
   double rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
   // The next list's skin (Scene::neighbor_skin_min), from how far grains have moved over the
@@ -1790,7 +1791,6 @@ void Simulation::step(std::uint64_t count) {
     m.neighbors.set_skin(next_skin(moved2));
     m.neighbors.build(g);
     m.built_at_step = step_;
-    middle = 0;  // every grain at its build position
     rebuild_distance2 = 0.25 * m.neighbors.skin() * m.neighbors.skin();
   };
   // The step being taken (0 to count - 1) and what its force evaluation's kicks read: set on
@@ -1887,7 +1887,7 @@ void Simulation::step(std::uint64_t count) {
       moved = last ? pass.template operator()<1, false>() : pass.template operator()<2, true>();
     else
       moved = last ? carried_totals.template operator()<1, false>() : carried_totals.template operator()<2, true>();
-    if (!last) middle = middle_after(moved);
+    if (!last) middle = middle_of(moved.dx_min, moved.dx_max);
     m.loads_are_weights = !last;  // the kicks of a pass that drifts left the weights
     if (!std::isfinite(moved.check)) report_escape();
   };
