@@ -966,14 +966,24 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
       body.template operator()<false>(t, part, spilled, run_from, run_to);
   };
   // Thread t's parts: first the first runs of those whose spills reach the next threads'
-  // grains (the rows that read them), from its last part down, then the rest in order, so that
-  // the next thread may go on from its first part as early as it can.
+  // grains (the rows that read them), from its last part down, so that the next thread may go
+  // on from its first part as early as it can; then the rest in order, its first part last
+  // (when it has others). Those first rows of thread t - 1 read the grains of thread t's first
+  // part while thread t's own rows of them would read them too: on these hosts a remote read
+  // takes a line its owner wrote (here the kicks' positions and velocities) away from it, so
+  // the two threads took each of those lines from each other over and over at the start of
+  // every step. Run last, they are read by one thread at a time (scene a, vCPUs far apart:
+  // 1.11x on two threads; docs/performance.md, twenty-sixth session). The parts only meet
+  // through their spills, added after every row in part order: the same sums in any order.
   auto rows = [&](unsigned t, std::uint64_t spilled) {
     const unsigned from = m.thread_parts[t], to = m.thread_parts[t + 1];
     unsigned early = to;  // the parts [early, to) did their first run first
     while (early > from && m.spills[early - 1].begin + m.spills[early - 1].size > m.rows[t + 1])
       part_rows(t, --early, spilled, 0, 1);
-    for (unsigned p = from; p < to; ++p) part_rows(t, p, spilled, p < early ? 0 : 1, 2);
+    const unsigned last = t > 0 && to - from > 1 ? from : to;  // the part run last, if any
+    for (unsigned p = from; p < to; ++p)
+      if (p != last) part_rows(t, p, spilled, p < early ? 0 : 1, 2);
+    if (last < to) part_rows(t, last, spilled, last < early ? 0 : 1, 2);
   };
 
   // Walls: only the grains the neighbour list found near a wall are tested, part by part
