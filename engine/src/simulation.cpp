@@ -980,10 +980,11 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     unsigned early = to;  // the parts [early, to) did their first run first
     while (early > from && m.spills[early - 1].begin + m.spills[early - 1].size > m.rows[t + 1])
       part_rows(t, --early, spilled, 0, 1);
+    auto rest_of = [&](unsigned p) { part_rows(t, p, spilled, p < early ? 0 : 1, 2); };
     const unsigned last = t > 0 && to - from > 1 ? from : to;  // the part run last, if any
     for (unsigned p = from; p < to; ++p)
-      if (p != last) part_rows(t, p, spilled, p < early ? 0 : 1, 2);
-    if (last < to) part_rows(t, last, spilled, last < early ? 0 : 1, 2);
+      if (p != last) rest_of(p);
+    if (last < to) rest_of(last);
   };
 
   // Walls: only the grains the neighbour list found near a wall are tested, part by part
