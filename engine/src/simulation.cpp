@@ -272,6 +272,10 @@ struct Simulation::Impl {
   // none). The part's rows from there run first, so that its spill is complete, and the next
   // part's thread may add it and kick, while the rest are done.
   std::vector<std::uint32_t> spill_rows;
+  // Per part: one past its last row whose grain an earlier part's rows read (its first row when
+  // none): the spills of the parts before reach its grains [first row, reached_rows). Those
+  // rows run last (compute_forces_impl).
+  std::vector<std::uint32_t> reached_rows;
   std::vector<Spill> spills;
   std::vector<Sums> sums;  // per part
   // Each thread's batch of contacts for the contact law (dem/contact_law.hpp). 256 pairs of
@@ -341,6 +345,11 @@ struct Simulation::Impl {
       // Spills of a list with far partners (grains in no spatial order) would keep all that
       // memory: give back what is much more than needed.
       if (s.values.capacity() > 2 * s.values.size() + 1024) s.values.shrink_to_fit();
+    }
+    reached_rows.resize(parts);
+    for (std::uint32_t p = 0, reach = 0; p < parts; ++p) {
+      reached_rows[p] = std::clamp(reach, part_rows[p], part_rows[p + 1]);
+      reach = std::max(reach, spills[p].begin + spills[p].size);
     }
     assign(cuts_for(offsets));
   }
@@ -783,12 +792,15 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     }
   };
 
-  // Part p's rows, on thread t, in two runs: first the rows that spill (Impl::spill_rows, the
-  // last of the part), then the others; runs [run_from, run_to) of them (a thread does the
-  // first runs of its parts that spill onto the next thread's grains before the rest). The
-  // part's spill is complete after its first run: then, unless `spilled` is 0, it is published
-  // as that evaluation's (Impl::rows_done): the next parts' threads may add it and kick their
-  // grains, which none of the part's remaining rows reads.
+  // Part p's rows, on thread t, in three runs: first the rows that spill (Impl::spill_rows, the
+  // last of the part), then those no earlier part reads, then those it does (Impl::
+  // reached_rows, the first of the part); runs [run_from, run_to) of them (a thread does the
+  // first runs of its parts that spill onto the next thread's grains before the rest, and the
+  // parts, or the last run of the part, that the previous threads' spills reach after the
+  // rest: `rows` below). The part's spill is complete after its first
+  // run: then, unless `spilled` is 0, it is published as that evaluation's (Impl::rows_done):
+  // the next parts' threads may add it and kick their grains, which none of the part's
+  // remaining rows reads. The runs' order is the part's own, whichever thread does it.
   // kMark: whether the evaluation marks the groups it adds to (Impl::mark_touched), in a copy
   // of its own: with a test per block, a dense bed, which never marks, lost about 1 %.
   auto body = [&]<bool kMark>(unsigned t, unsigned part, std::uint64_t spilled, int run_from, int run_to) {
@@ -850,11 +862,15 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     static_assert(kBlock % 64 == 0, "find_contacts takes the block 64 pairs at a time");
     const PairTestInput pair_test{pair_row, partner, x, y, z, radius, monodisperse, uniform_reach, period};
     const PairSpringsView springs{spring_held, spring_x, spring_y, spring_z};
-    // The rows that spill first (the last of the part), then the others: for the last part,
-    // which spills nothing, and for one thread, all rows in the second run (the order of before).
+    // The rows that spill first (the last of the part), then those no earlier part reads, then
+    // the first rows, which earlier parts read: for one thread, all rows in the second run (the
+    // order of before).
     const std::uint32_t spilling = std::clamp(m.spill_rows[part], first, end);
+    const std::uint32_t reached = std::clamp(m.reached_rows[part], first, spilling);
     for (int run = run_from; run < run_to; ++run) {
-      const std::uint32_t from = run == 0 ? spilling : first, to = run == 0 ? end : spilling;
+      const std::uint32_t from = run == 0 ? spilling : run == 1 ? reached : first;
+      const std::uint32_t to = run == 0 ? end : run == 1 ? spilling : reached;
+      if (run > 0 && from == to) continue;
       row = from;
       const std::uint32_t k_end = offsets[to];
       for (std::uint32_t k0 = offsets[from]; k0 < k_end; k0 += kBlock) {
@@ -959,7 +975,11 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     }
     m.sums[part] = sums;
   };
-  auto part_rows = [&](unsigned t, unsigned part, std::uint64_t spilled, int run_from, int run_to) {
+  // Not inlined: at the four calls of `rows` below GCC 12 inlined it and compiled the two
+  // threads' rows 12 % slower (scene a, the vCPUs far apart; the same code out of line ran at
+  // the speed of before: docs/performance.md, twenty-seventh session).
+  auto part_rows = [&](unsigned t, unsigned part, std::uint64_t spilled, int run_from,
+                       int run_to) __attribute__((noinline)) {
     if (m.mark_touched)
       body.template operator()<true>(t, part, spilled, run_from, run_to);
     else
@@ -967,24 +987,39 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   };
   // Thread t's parts: first the first runs of those whose spills reach the next threads'
   // grains (the rows that read them), from its last part down, so that the next thread may go
-  // on from its first part as early as it can; then the rest in order, its first part last
-  // (when it has others). Those first rows of thread t - 1 read the grains of thread t's first
-  // part while thread t's own rows of them would read them too: on these hosts a remote read
-  // takes a line its owner wrote (here the kicks' positions and velocities) away from it, so
-  // the two threads took each of those lines from each other over and over at the start of
-  // every step. Run last, they are read by one thread at a time (scene a, vCPUs far apart:
-  // 1.11x on two threads; docs/performance.md, twenty-sixth session). The parts only meet
-  // through their spills, added after every row in part order: the same sums in any order.
+  // on from its first part as early as it can; then the rest in order, the parts the earlier
+  // threads' spills reach (the rows of the grains those threads' rows read) after the others;
+  // when the spills reach all its parts (one part, or a spill longer than several), the last
+  // of them in two: its last run, the reached rows, after all the rest. Those rows of thread
+  // t - 1 read the grains of thread t's first rows while thread t's own rows of them would read
+  // them too: on these hosts a remote read takes a line its owner wrote (here the kicks'
+  // positions and velocities) away from it, so the two threads took each of those lines from
+  // each other over and over at the start of every step. Run last, they are read by one thread
+  // at a time (scene a, vCPUs far apart: 1.11x on two threads; docs/performance.md,
+  // twenty-sixth and twenty-seventh sessions). The parts only meet through their spills, added
+  // after every row in part order, and a part's runs always come in their order: the same
+  // sums whatever the order of the parts.
   auto rows = [&](unsigned t, std::uint64_t spilled) {
     const unsigned from = m.thread_parts[t], to = m.thread_parts[t + 1];
     unsigned early = to;  // the parts [early, to) did their first run first
     while (early > from && m.spills[early - 1].begin + m.spills[early - 1].size > m.rows[t + 1])
       part_rows(t, --early, spilled, 0, 1);
-    auto rest_of = [&](unsigned p) { part_rows(t, p, spilled, p < early ? 0 : 1, 2); };
-    const unsigned last = t > 0 && to - from > 1 ? from : to;  // the part run last, if any
-    for (unsigned p = from; p < to; ++p)
-      if (p != last) rest_of(p);
-    if (last < to) rest_of(last);
+    // The grains the earlier threads' spilling rows read: [rows[t], reach), in the parts
+    // [from, reached).
+    std::uint32_t reach = 0;
+    for (unsigned u = 0; u < from; ++u) reach = std::max(reach, m.spills[u].begin + m.spills[u].size);
+    unsigned reached = from;
+    while (reached < to && m.part_rows[reached] < reach) ++reached;
+    auto whole = [&](unsigned p) { part_rows(t, p, spilled, p < early ? 0 : 1, 3); };
+    if (reached < to) {  // the others first
+      for (unsigned p = reached; p < to; ++p) whole(p);
+      for (unsigned p = from; p < reached; ++p) whole(p);
+    } else if (from < to) {  // all of them: the last part's reached rows (its last run) last
+      const unsigned split = to - 1;
+      part_rows(t, split, spilled, split < early ? 0 : 1, 2);
+      for (unsigned p = from; p < split; ++p) whole(p);
+      part_rows(t, split, spilled, 2, 3);
+    }
   };
 
   // Walls: only the grains the neighbour list found near a wall are tested, part by part
