@@ -213,13 +213,14 @@ struct Simulation::Impl {
   struct Spill {
     std::uint32_t begin = 0, size = 0;  // grains [begin, begin + size)
     std::vector<double> values;         // stride per grain, as Impl::loads
-    // Which grains received something, a bit each: the others' values are +0, and x + +0 is x
-    // for every x but -0 (which a load can be only where its weight is, at an inclination of
-    // exactly -0: then that zero keeps its sign, and nothing else changes), so only these are
-    // added and cleared. A dilute flow's spill is mostly such zeros: its 400-odd grains have a
-    // few contacts between them, and the next thread read them all from the other core's cache.
+    // Which grains received something in this evaluation, a bit each: only these are added.
+    // The others' values are whatever an earlier evaluation left (a grain's first contact of
+    // an evaluation stores over them: add_contact), so the spill needs no clearing, and a
+    // dilute flow's, whose 400-odd grains have a few contacts between them, is read only where
+    // it holds something (the next thread read it all from the other core's cache).
     std::vector<std::uint64_t> touched;
     void touch(std::uint32_t k) { touched[k >> 6] |= std::uint64_t{1} << (k & 63); }
+    bool touched_at(std::uint32_t k) const { return (touched[k >> 6] >> (k & 63)) & 1; }
     template <typename Grain>
     void for_touched(std::uint32_t from, std::uint32_t to, Grain&& grain) const {  // k in [from, to)
       for (std::uint32_t w = from >> 6; w < touched.size() && w * 64 < to; ++w)
@@ -772,8 +773,19 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     double* load_j = loads + std::size_t{j} * kStride;
     if (j >= end) {
       const std::uint32_t k = j - spill.begin;
-      spill.touch(k);
       load_j = spill.values.data() + std::size_t{k} * kStride;
+      // The grain's first contact of the evaluation in the spill stores its values (and zeros
+      // beyond kUsed) over what the last evaluation left there: the spill is never cleared,
+      // and its readers add only the touched grains' values.
+      if (!spill.touched_at(k)) {
+        spill.touch(k);
+        for (int v = 0; v < kVectors; ++v) {
+          // + 0: the sum a cleared spill made, 0 + x, which is +0 where x is -0.
+          const Lanes value = v < kUsed ? to_j.v[v] + Lanes{} : Lanes{};
+          std::memcpy(load_j + v * kWidth, &value, sizeof value);
+        }
+        return;
+      }
     }
     add_into(load_j, to_j, kUsed);
   };
@@ -815,7 +827,8 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           start_loads<kAudit>(loads + std::size_t{i} * kStride, g.mass[i], gravity);
       // Every load holds its weight now, whether the kicks left them so or the loop above did.
       if constexpr (kMark) std::fill(touched + first / 8, touched + (end + 7) / 8, std::uint16_t{0});
-      // (The spill is all zeros: the parts that added it cleared it, part_gather.)
+      // The spill's marks cleared: its values are stored at each grain's first touch.
+      std::fill(spill.touched.begin(), spill.touched.end(), 0);
     }
     Impl::Sums sums = run_from == 0 ? Impl::Sums{} : m.sums[part];
     Impl::Batch& b = *m.batches[t];
@@ -1108,16 +1121,16 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
           waited += std::chrono::duration<double>(std::chrono::steady_clock::now() - from).count();
         }
       }
-      // Each value is set back to +0 once added, and its bits cleared (the part's range of the
-      // spill starts on a word of them: parts begin on the kicks' blocks), so the spill is all
-      // zeros for the next evaluation without a pass of its own.
+      // Only the touched grains' values, read and left as they are: the spill's own part
+      // stores over them at its next evaluation (add_contact), so no other thread writes its
+      // lines. (Cleared here as they were added, far apart vCPUs took each line twice a step;
+      // cleared by their writer in a pass, 0.90: docs/performance.md, twenty-seventh session.)
       s.for_touched(lo - s.begin, hi - s.begin, [&](std::uint32_t k) {
         if (touched) touched[(s.begin + k) >> 3] = 1;
         double* const to = loads + (std::size_t{s.begin} + k) * kStride;
-        double* const from = s.values.data() + std::size_t{k} * kStride;
-        for (int c = 0; c < kStride; ++c) to[c] += from[c], from[c] = 0.0;
+        const double* const from = s.values.data() + std::size_t{k} * kStride;
+        for (int c = 0; c < kStride; ++c) to[c] += from[c];
       });
-      std::fill(s.touched.begin() + (lo - s.begin) / 64, s.touched.begin() + (hi - s.begin + 63) / 64, 0);
     }
     return waited;
   };
