@@ -211,7 +211,8 @@ struct Simulation::Impl {
   // thread count, without atomics on the sums. The parts lie around the even cuts, a few
   // each side (kPartsEachSide, kPartStep): far from them a thread's rows are one part.
   struct Spill {
-    std::uint32_t begin = 0, size = 0;  // grains [begin, begin + size)
+    std::uint32_t begin = 0, size = 0;  // grains [begin, end())
+    std::uint32_t end() const { return begin + size; }
     std::vector<double> values;         // stride per grain, as Impl::loads
     // Which grains received something in this evaluation, a bit each: only these are added.
     // The others' values are whatever an earlier evaluation left (a grain's first contact of
@@ -273,10 +274,10 @@ struct Simulation::Impl {
   // none). The part's rows from there run first, so that its spill is complete, and the next
   // part's thread may add it and kick, while the rest are done.
   std::vector<std::uint32_t> spill_rows;
-  // Per part: one past its last row whose grain an earlier part's rows read (its first row when
-  // none): the spills of the parts before reach its grains [first row, reached_rows). Those
-  // rows run last (compute_forces_impl).
-  std::vector<std::uint32_t> reached_rows;
+  // Per part, and one more past the last: one past the farthest grain the spills of the parts
+  // before it reach (0 for the first). A part's rows below it are read by earlier parts, and
+  // run last (compute_forces_impl).
+  std::vector<std::uint32_t> reach_before;
   std::vector<Spill> spills;
   std::vector<Sums> sums;  // per part
   // Each thread's batch of contacts for the contact law (dem/contact_law.hpp). 256 pairs of
@@ -347,11 +348,8 @@ struct Simulation::Impl {
       // memory: give back what is much more than needed.
       if (s.values.capacity() > 2 * s.values.size() + 1024) s.values.shrink_to_fit();
     }
-    reached_rows.resize(parts);
-    for (std::uint32_t p = 0, reach = 0; p < parts; ++p) {
-      reached_rows[p] = std::clamp(reach, part_rows[p], part_rows[p + 1]);
-      reach = std::max(reach, spills[p].begin + spills[p].size);
-    }
+    reach_before.assign(parts + 1, 0);
+    for (unsigned p = 0; p < parts; ++p) reach_before[p + 1] = std::max(reach_before[p], spills[p].end());
     assign(cuts_for(offsets));
   }
   // Thread t does the parts [cuts[t], cuts[t + 1]).
@@ -806,7 +804,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
 
   // Part p's rows, on thread t, in three runs: first the rows that spill (Impl::spill_rows, the
   // last of the part), then those no earlier part reads, then those it does (Impl::
-  // reached_rows, the first of the part); runs [run_from, run_to) of them (a thread does the
+  // reach_before, the first of the part); runs [run_from, run_to) of them (a thread does the
   // first runs of its parts that spill onto the next thread's grains before the rest, and the
   // parts, or the last run of the part, that the previous threads' spills reach after the
   // rest: `rows` below). The part's spill is complete after its first
@@ -879,7 +877,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     // the first rows, which earlier parts read: for one thread, all rows in the second run (the
     // order of before).
     const std::uint32_t spilling = std::clamp(m.spill_rows[part], first, end);
-    const std::uint32_t reached = std::clamp(m.reached_rows[part], first, spilling);
+    const std::uint32_t reached = std::clamp(m.reach_before[part], first, spilling);
     for (int run = run_from; run < run_to; ++run) {
       const std::uint32_t from = run == 0 ? spilling : run == 1 ? reached : first;
       const std::uint32_t to = run == 0 ? end : run == 1 ? spilling : reached;
@@ -1015,14 +1013,12 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
   auto rows = [&](unsigned t, std::uint64_t spilled) {
     const unsigned from = m.thread_parts[t], to = m.thread_parts[t + 1];
     unsigned early = to;  // the parts [early, to) did their first run first
-    while (early > from && m.spills[early - 1].begin + m.spills[early - 1].size > m.rows[t + 1])
+    while (early > from && m.spills[early - 1].end() > m.rows[t + 1])
       part_rows(t, --early, spilled, 0, 1);
-    // The grains the earlier threads' spilling rows read: [rows[t], reach), in the parts
-    // [from, reached).
-    std::uint32_t reach = 0;
-    for (unsigned u = 0; u < from; ++u) reach = std::max(reach, m.spills[u].begin + m.spills[u].size);
+    // The grains the earlier threads' spilling rows read: [rows[t], reach_before[from]), in the
+    // parts [from, reached).
     unsigned reached = from;
-    while (reached < to && m.part_rows[reached] < reach) ++reached;
+    while (reached < to && m.part_rows[reached] < m.reach_before[from]) ++reached;
     auto whole = [&](unsigned p) { part_rows(t, p, spilled, p < early ? 0 : 1, 3); };
     if (reached < to) {  // the others first
       for (unsigned p = reached; p < to; ++p) whole(p);
@@ -1111,7 +1107,7 @@ void Simulation::compute_forces_impl(bool advance, AfterForces&& after_forces, b
     for (unsigned u = 0; u < part; ++u) {
       Impl::Spill& s = m.spills[u];
       const std::uint32_t lo = std::max(first, s.begin);
-      const std::uint32_t hi = std::min<std::uint32_t>(end, s.begin + s.size);
+      const std::uint32_t hi = std::min(end, s.end());
       if (lo >= hi) continue;
       if (evaluation > 0) {
         const std::atomic<std::uint64_t>& done = m.rows_done[u].evaluation;
