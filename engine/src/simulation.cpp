@@ -128,7 +128,7 @@ struct Simulation::Impl {
 
   NeighborList neighbors;
   // Tangential springs of grain/grain contacts, aligned with neighbors.partners(), D.
-  std::vector<double> spring_x, spring_y, spring_z;
+  CacheAlignedVector<double> spring_x, spring_y, spring_z;
   // Per pair: 1 if its spring may be non-zero (the pair was in contact at the last evaluation,
   // or the list was just built). The force loop zeroes the spring of a pair found open only
   // then, instead of rewriting every open pair's spring at every step.
@@ -153,7 +153,7 @@ struct Simulation::Impl {
   // tangential contact forces, whose work in the kicks the audit measures (see step()).
   // Interleaved, `stride` per grain: what a contact adds to both its grains lies together, in
   // one or two cache lines, and the pair loop's additions to grain j cost a few vector operations.
-  std::vector<double> loads;
+  CacheAlignedVector<double> loads;
   int stride = LoadLayout<true>::kStride;
   // The loads hold each grain's weight (and zeros), the start of the next evaluation's sums:
   // a kick pass that drifts (every pass but a step() call's last) writes them back as soon as
@@ -213,7 +213,7 @@ struct Simulation::Impl {
   struct Spill {
     std::uint32_t begin = 0, size = 0;  // grains [begin, end())
     std::uint32_t end() const { return begin + size; }
-    std::vector<double> values;         // stride per grain, as Impl::loads
+    CacheAlignedVector<double> values;  // stride per grain, as Impl::loads
     // Which grains received something in this evaluation, a bit each: only these are added.
     // The others' values are whatever an earlier evaluation left (a grain's first contact of
     // an evaluation stores over them: add_contact), so the spill needs no clearing, and a
@@ -574,7 +574,7 @@ void Simulation::carry_springs(std::span<const std::uint32_t> old_off,
   const NeighborList& nl = impl_->neighbors;
   const auto off = nl.offsets(), part = nl.partners();
   Impl& m = *impl_;
-  std::vector<double> sx(part.size(), 0.0), sy(part.size(), 0.0), sz(part.size(), 0.0);
+  CacheAlignedVector<double> sx(part.size(), 0.0), sy(part.size(), 0.0), sz(part.size(), 0.0);
   const std::size_t n = grains_.size();
   // Rows are independent: on the simulation's threads, each over a run of rows (on a fast
   // dilute flow, which rebuilds every few dozen steps, this was serial work of each build).
@@ -619,7 +619,7 @@ Simulation::PairSprings Simulation::reorder_grains() {
   for (std::size_t k = 0; k < n; ++k) rank[order[k]] = static_cast<std::uint32_t>(k);
   // Each array gathered into a scratch of its size, then swapped with it: the scratch is the
   // next array's (no allocation, no copy of the old values first).
-  std::vector<double> scratch(n);
+  CacheAlignedVector<double> scratch(n);
   for (auto* v : {&g.x, &g.y, &g.z, &g.vx, &g.vy, &g.vz, &g.wx, &g.wy, &g.wz, &g.radius, &g.mass,
                   &g.inv_mass, &g.inv_inertia}) {
     for (std::size_t k = 0; k < n; ++k) scratch[k] = (*v)[order[k]];
@@ -2173,6 +2173,12 @@ RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token
 
 namespace {
 
+// Between the grains' columns (CacheAlignedVector) and a checkpoint's vectors.
+template <typename To, typename From>
+void copy_values(To& to, const From& from) {
+  to.assign(from.begin(), from.end());
+}
+
 // The checkpoint's per-grain vectors of Impl::loads, in LoadLayout's order for the audit or
 // not; by default all of them.
 template <typename State>
@@ -2256,9 +2262,9 @@ SimulationState Simulation::checkpoint() const {
   s.scene = scene_fingerprint(scene_);
   s.step = step_;
   s.threads = scene_.threads;
-  s.x = g.x, s.y = g.y, s.z = g.z;
-  s.vx = g.vx, s.vy = g.vy, s.vz = g.vz;
-  s.wx = g.wx, s.wy = g.wy, s.wz = g.wz;
+  copy_values(s.x, g.x), copy_values(s.y, g.y), copy_values(s.z, g.z);
+  copy_values(s.vx, g.vx), copy_values(s.vy, g.vy), copy_values(s.vz, g.vz);
+  copy_values(s.wx, g.wx), copy_values(s.wy, g.wy), copy_values(s.wz, g.wz);
   s.grain_id = m.ids;
   s.diameter.resize(n);
   for (std::size_t i = 0; i < n; ++i) s.diameter[i] = 2 * g.radius[i];  // exact: radius = d / 2
@@ -2319,15 +2325,15 @@ void Simulation::restore(const SimulationState& s) {
   // below goes in in the checkpoint's order, so the grains' own constants (from their
   // diameters) must go back to that order first, or unequal grains swap sizes.
   {
-    std::vector<double> in_checkpoint_order(n);
+    CacheAlignedVector<double> in_checkpoint_order(n);
     for (auto* v : {&g.radius, &g.mass, &g.inv_mass, &g.inv_inertia}) {
       for (std::size_t k = 0; k < n; ++k) in_checkpoint_order[m.ids[k]] = (*v)[k];
       v->swap(in_checkpoint_order);
     }
   }
-  g.x = s.x, g.y = s.y, g.z = s.z;
-  g.vx = s.vx, g.vy = s.vy, g.vz = s.vz;
-  g.wx = s.wx, g.wy = s.wy, g.wz = s.wz;
+  copy_values(g.x, s.x), copy_values(g.y, s.y), copy_values(g.z, s.z);
+  copy_values(g.vx, s.vx), copy_values(g.vy, s.vy), copy_values(g.vz, s.vz);
+  copy_values(g.wx, s.wx), copy_values(g.wy, s.wy), copy_values(g.wz, s.wz);
   const auto slots = load_slots(s, scene_.energy_audit);
   for (std::size_t c = 0; c < slots.size(); ++c)
     for (std::size_t i = 0; i < n; ++i) m.loads[i * m.stride + c] = (*slots[c])[i];
@@ -2336,7 +2342,8 @@ void Simulation::restore(const SimulationState& s) {
 
   // The list of the run that saved the state, rebuilt from the positions it was built from.
   GrainArrays at_build = g;
-  at_build.x = s.x_at_build, at_build.y = s.y_at_build, at_build.z = s.z_at_build;
+  copy_values(at_build.x, s.x_at_build), copy_values(at_build.y, s.y_at_build);
+  copy_values(at_build.z, s.z_at_build);
   if (s.neighbor_skin != 0) {
     if (!(s.neighbor_skin > 0 && s.neighbor_skin <= scene_.neighbor_skin))
       throw SimulationError("checkpoint: neighbour skin " + std::to_string(s.neighbor_skin) +

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "dem/cache_aligned.hpp"
 #include "dem/checkpoint.hpp"
 #include "dem/observer.hpp"
 #include "dem/scene.hpp"
@@ -24,10 +25,10 @@ class SimulationError : public std::runtime_error {
 
 // Structure-of-arrays state of the grains. Positions are wrapped into [0, L) in x.
 struct GrainArrays {
-  std::vector<double> x, y, z;
-  std::vector<double> vx, vy, vz;
-  std::vector<double> wx, wy, wz;  // spin, sqrt(g/D)
-  std::vector<double> radius, mass, inv_mass, inv_inertia;
+  CacheAlignedVector<double> x, y, z;
+  CacheAlignedVector<double> vx, vy, vz;
+  CacheAlignedVector<double> wx, wy, wz;  // spin, sqrt(g/D)
+  CacheAlignedVector<double> radius, mass, inv_mass, inv_inertia;
   std::size_t size() const { return x.size(); }
 };
 
