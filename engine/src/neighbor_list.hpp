@@ -103,7 +103,7 @@ class NeighborList {
   double length_, width_, skin_;
   unsigned threads_ = 1;
   std::vector<std::uint32_t> offsets_, partners_, pair_rows_, previous_offsets_, previous_partners_;
-  CacheAlignedVector<double> x_at_build_, y_at_build_, z_at_build_;  // read beside the columns in the kicks
+  PageIsolatedVector<double> x_at_build_, y_at_build_, z_at_build_;  // read beside the columns in the kicks
   std::uint64_t builds_ = 0;
   NeighborBuildWork work_;
   // Scratch, kept to avoid reallocating at every build.

@@ -128,14 +128,14 @@ struct Simulation::Impl {
 
   NeighborList neighbors;
   // Tangential springs of grain/grain contacts, aligned with neighbors.partners(), D.
-  CacheAlignedVector<double> spring_x, spring_y, spring_z;
+  PageIsolatedVector<double> spring_x, spring_y, spring_z;
   // Per pair: 1 if its spring may be non-zero (the pair was in contact at the last evaluation,
   // or the list was just built). The force loop zeroes the spring of a pair found open only
   // then, instead of rewriting every open pair's spring at every step.
-  std::vector<std::uint8_t> spring_held;
+  PageIsolatedVector<std::uint8_t> spring_held;
   void hold_all_springs() { spring_held.assign(spring_x.size(), 1); }
   // Tangential springs of grain/wall contacts, kWallCount per grain.
-  std::vector<Vec3> wall_springs;
+  PageIsolatedVector<Vec3> wall_springs;
   // The start state's index of the grain at each place in memory (Scene::sort_interval): what
   // outputs and messages call the grain; places is its inverse.
   std::vector<std::uint32_t> ids, places;
@@ -153,7 +153,7 @@ struct Simulation::Impl {
   // tangential contact forces, whose work in the kicks the audit measures (see step()).
   // Interleaved, `stride` per grain: what a contact adds to both its grains lies together, in
   // one or two cache lines, and the pair loop's additions to grain j cost a few vector operations.
-  CacheAlignedVector<double> loads;
+  PageIsolatedVector<double> loads;
   int stride = LoadLayout<true>::kStride;
   // The loads hold each grain's weight (and zeros), the start of the next evaluation's sums:
   // a kick pass that drifts (every pass but a step() call's last) writes them back as soon as
@@ -168,7 +168,7 @@ struct Simulation::Impl {
   // dilute flow's grains touch nothing: its kicks read and rewrote 192 bytes a grain for
   // weights they knew. 16-bit flags, not bytes: a byte store may alias anything, and the force
   // loop would reload what it holds in registers after each one.
-  std::vector<std::uint16_t> group_touched;
+  PageIsolatedVector<std::uint16_t> group_touched;
   // Whether the last evaluation marked the groups, and whether the next will: only when its
   // contacts are few (fewer than a quarter of the grains'; a dense bed touches every group).
   // The evaluations and kicks that mark or read the marks are copies of their own, so a dense
@@ -213,7 +213,7 @@ struct Simulation::Impl {
   struct Spill {
     std::uint32_t begin = 0, size = 0;  // grains [begin, end())
     std::uint32_t end() const { return begin + size; }
-    CacheAlignedVector<double> values;  // stride per grain, as Impl::loads
+    PageIsolatedVector<double> values;  // stride per grain, as Impl::loads
     // Which grains received something in this evaluation, a bit each: only these are added.
     // The others' values are whatever an earlier evaluation left (a grain's first contact of
     // an evaluation stores over them: add_contact), so the spill needs no clearing, and a
@@ -574,7 +574,7 @@ void Simulation::carry_springs(std::span<const std::uint32_t> old_off,
   const NeighborList& nl = impl_->neighbors;
   const auto off = nl.offsets(), part = nl.partners();
   Impl& m = *impl_;
-  CacheAlignedVector<double> sx(part.size(), 0.0), sy(part.size(), 0.0), sz(part.size(), 0.0);
+  PageIsolatedVector<double> sx(part.size(), 0.0), sy(part.size(), 0.0), sz(part.size(), 0.0);
   const std::size_t n = grains_.size();
   // Rows are independent: on the simulation's threads, each over a run of rows (on a fast
   // dilute flow, which rebuilds every few dozen steps, this was serial work of each build).
@@ -619,7 +619,7 @@ Simulation::PairSprings Simulation::reorder_grains() {
   for (std::size_t k = 0; k < n; ++k) rank[order[k]] = static_cast<std::uint32_t>(k);
   // Each array gathered into a scratch of its size, then swapped with it: the scratch is the
   // next array's (no allocation, no copy of the old values first).
-  CacheAlignedVector<double> scratch(n);
+  PageIsolatedVector<double> scratch(n);
   for (auto* v : {&g.x, &g.y, &g.z, &g.vx, &g.vy, &g.vz, &g.wx, &g.wy, &g.wz, &g.radius, &g.mass,
                   &g.inv_mass, &g.inv_inertia}) {
     for (std::size_t k = 0; k < n; ++k) scratch[k] = (*v)[order[k]];
@@ -2173,7 +2173,7 @@ RunOutcome Simulation::run(std::span<Observer* const> observers, std::stop_token
 
 namespace {
 
-// Between the grains' columns (CacheAlignedVector) and a checkpoint's vectors.
+// Between the grains' columns (PageIsolatedVector) and a checkpoint's vectors.
 template <typename To, typename From>
 void copy_values(To& to, const From& from) {
   to.assign(from.begin(), from.end());
@@ -2325,7 +2325,7 @@ void Simulation::restore(const SimulationState& s) {
   // below goes in in the checkpoint's order, so the grains' own constants (from their
   // diameters) must go back to that order first, or unequal grains swap sizes.
   {
-    CacheAlignedVector<double> in_checkpoint_order(n);
+    PageIsolatedVector<double> in_checkpoint_order(n);
     for (auto* v : {&g.radius, &g.mass, &g.inv_mass, &g.inv_inertia}) {
       for (std::size_t k = 0; k < n; ++k) in_checkpoint_order[m.ids[k]] = (*v)[k];
       v->swap(in_checkpoint_order);

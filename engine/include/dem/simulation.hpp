@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "dem/cache_aligned.hpp"
+#include "dem/page_isolated.hpp"
 #include "dem/checkpoint.hpp"
 #include "dem/observer.hpp"
 #include "dem/scene.hpp"
@@ -25,10 +25,10 @@ class SimulationError : public std::runtime_error {
 
 // Structure-of-arrays state of the grains. Positions are wrapped into [0, L) in x.
 struct GrainArrays {
-  CacheAlignedVector<double> x, y, z;
-  CacheAlignedVector<double> vx, vy, vz;
-  CacheAlignedVector<double> wx, wy, wz;  // spin, sqrt(g/D)
-  CacheAlignedVector<double> radius, mass, inv_mass, inv_inertia;
+  PageIsolatedVector<double> x, y, z;
+  PageIsolatedVector<double> vx, vy, vz;
+  PageIsolatedVector<double> wx, wy, wz;  // spin, sqrt(g/D)
+  PageIsolatedVector<double> radius, mass, inv_mass, inv_inertia;
   std::size_t size() const { return x.size(); }
 };
 
