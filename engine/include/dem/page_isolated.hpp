@@ -12,9 +12,9 @@
 // thread's kicks found those lines shared with the other core and wrote them at its pace (far
 // apart: 4 to 6 times slower for the first 256 grains). Prefetchers stop at a page's end. Why
 // not on the page's start: the columns, read at the same index together, would then all map
-// to the same cache sets and alias each other's stores every 4 KiB (the kicks ran 10 % slower);
-// each allocation starts at the next of 64 line offsets in its first page (next_page_colour), so
-// consecutive ones differ. docs/performance.md, twenty-eighth session.
+// to the same cache sets and alias each other's stores every 4 KiB (thread 1's kicks ran 12 %
+// slower); each allocation starts at the next of 64 line offsets in its first page
+// (next_page_colour), so consecutive ones differ. docs/performance.md, twenty-eighth session.
 #pragma once
 
 #include <atomic>
