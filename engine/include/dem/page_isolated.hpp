@@ -49,9 +49,10 @@ struct PageIsolatedAllocator {
     char* const pages = static_cast<char*>(::operator new(bytes(offset, n), std::align_val_t{kPage}));
     return reinterpret_cast<T*>(pages + offset);
   }
-  void deallocate(T* p, std::size_t n) noexcept {
-    const std::uintptr_t at = reinterpret_cast<std::uintptr_t>(p), offset = at % kPage;
-    ::operator delete(reinterpret_cast<void*>(at - offset), bytes(offset, n), std::align_val_t{kPage});
+  // (Unsized: clang enables sized deallocation only when asked, and the tsan build is clang's.)
+  void deallocate(T* p, std::size_t) noexcept {
+    const std::uintptr_t at = reinterpret_cast<std::uintptr_t>(p);
+    ::operator delete(reinterpret_cast<void*>(at - at % kPage), std::align_val_t{kPage});
   }
   template <typename U>
   bool operator==(const PageIsolatedAllocator<U>&) const noexcept {
