@@ -367,9 +367,7 @@ std::vector<std::uint32_t> cell_order(const GrainArrays& g, double length, doubl
 
 std::size_t NeighborList::bytes() const {
   std::size_t bytes = 0;
-  auto add = [&bytes](const auto&... v) {
-    ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
-  };
+  auto add = [&bytes](const auto&... v) { ((bytes += held_bytes(v)), ...); };
   add(offsets_, partners_, pair_rows_, previous_offsets_, previous_partners_, x_at_build_, y_at_build_,
       z_at_build_, keys_, order_, cell_start_, row_count_, cell_keys_, layer_begins_, near_wall_[0],
       near_wall_[1], near_wall_[2], sorted_);

@@ -540,9 +540,7 @@ std::size_t Simulation::state_bytes() const {
   const GrainArrays& g = grains_;
   const Impl& m = *impl_;
   std::size_t bytes = 0;
-  auto add = [&bytes](const auto&... v) {
-    ((bytes += v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type)), ...);
-  };
+  auto add = [&bytes](const auto&... v) { ((bytes += held_bytes(v)), ...); };
   add(g.x, g.y, g.z, g.vx, g.vy, g.vz, g.wx, g.wy, g.wz, g.radius, g.mass, g.inv_mass, g.inv_inertia);
   add(m.spring_x, m.spring_y, m.spring_z, m.spring_held, m.wall_springs, m.loads);
   for (const Impl::Spill& s : m.spills) add(s.values);

@@ -56,6 +56,23 @@ TEST(PageIsolated, EachVectorHasItsPagesToItselfFromALine) {
   EXPECT_EQ(copied, isolated[6]);
 }
 
+// What state_bytes counts of such a vector: whole pages, at least the ones it spans, and the
+// same for equal capacities.
+TEST(PageIsolated, HeldBytesCountTheWholePagesAVectorSpans) {
+  for (std::size_t n = 1; n <= 2000; n += 93) {
+    const PageIsolatedVector<double> a(n, 0.0), b(n, 0.0);
+    const std::uintptr_t at = address(a.data());
+    const std::uintptr_t spanned =
+        (at + n * sizeof(double) + kPage - 1) / kPage * kPage - (at - at % kPage);
+    EXPECT_EQ(held_bytes(a) % kPage, 0u) << n << " doubles";
+    EXPECT_GE(held_bytes(a), spanned) << n << " doubles";
+    EXPECT_LE(held_bytes(a), spanned + kPage) << n << " doubles";
+    EXPECT_EQ(held_bytes(a), held_bytes(b)) << n << " doubles";
+  }
+  EXPECT_EQ(held_bytes(PageIsolatedVector<double>{}), 0u);
+  EXPECT_EQ(held_bytes(std::vector<double>(10)), 10 * sizeof(double));
+}
+
 void expect_columns_on_lines(const GrainArrays& g, const char* when) {
   for (const auto* column : {&g.x, &g.y, &g.z, &g.vx, &g.vy, &g.vz, &g.wx, &g.wy, &g.wz, &g.radius,
                              &g.mass, &g.inv_mass, &g.inv_inertia})

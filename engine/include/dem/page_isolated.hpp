@@ -63,4 +63,17 @@ struct PageIsolatedAllocator {
 template <typename T>
 using PageIsolatedVector = std::vector<T, PageIsolatedAllocator<T>>;
 
+// The bytes a vector holds (Simulation::state_bytes): its capacity; for a PageIsolatedVector,
+// the whole pages it takes from the farthest line offset, so that equal capacities count alike
+// whatever offsets they were given (at most a page more than it holds).
+template <typename T, typename Allocator>
+std::size_t held_bytes(const std::vector<T, Allocator>& v) {
+  return v.capacity() * sizeof(T);
+}
+template <typename T>
+std::size_t held_bytes(const PageIsolatedVector<T>& v) {
+  using A = PageIsolatedAllocator<T>;
+  return v.capacity() == 0 ? 0 : A::bytes(A::kPage - A::kLine, v.capacity());
+}
+
 }  // namespace dem

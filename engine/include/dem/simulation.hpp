@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
-#include "dem/page_isolated.hpp"
 #include "dem/checkpoint.hpp"
 #include "dem/observer.hpp"
+#include "dem/page_isolated.hpp"
 #include "dem/scene.hpp"
 
 namespace dem {
